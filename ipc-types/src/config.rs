@@ -1,0 +1,257 @@
+//! The stack's one configuration file: loading, section lookup, and the validation helpers every
+//! section uses, so every error names the key and the allowed range in the same words.
+//!
+//! One TOML file configures the whole stack, one section per concern ([`SECTIONS`]). Each binary reads
+//! the sections it needs; a section it does not know is still checked against [`SECTIONS`], so a typo
+//! in a section name is an error everywhere. Unknown keys inside a section are errors too
+//! (`#[serde(deny_unknown_fields)]` on every section type).
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+
+/// Every section the stack knows. The one list of them.
+pub const SECTIONS: &[&str] = &[
+    "ipc",
+    "controller",
+    "path",
+    "limits",
+    "obqac",
+    "nmpc",
+    "inmpc",
+    "lqr",
+    "sim",
+    "gps",
+    "imu",
+    "bridge",
+    "fake_go1",
+    "fake_sensors",
+    "recorder",
+];
+
+/// Where the installed stack keeps its configuration.
+pub const DEFAULT_CONFIG_PATH: &str = "/etc/obqac/obqac.toml";
+
+/// A configuration problem, always naming the file or key at fault.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config file {path}: {reason}")]
+    Read {
+        /// File path.
+        path: PathBuf,
+        /// OS error.
+        reason: String,
+    },
+    /// The file is not valid TOML, or a section does not match its schema (unknown key, wrong type).
+    #[error("{context}: {reason}")]
+    Syntax {
+        /// File, or file and section.
+        context: String,
+        /// The TOML parser's message (names the key and line).
+        reason: String,
+    },
+    /// A section name that the stack does not know.
+    #[error("unknown section [{0}] (known sections: {known})", known = SECTIONS.join(", "))]
+    UnknownSection(String),
+    /// A value outside its allowed range.
+    #[error("{key} = {value}: {allowed}")]
+    Invalid {
+        /// Dotted key, e.g. `bridge.rate_hz`.
+        key: String,
+        /// The offending value as written.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+}
+
+impl ConfigError {
+    /// Shorthand for [`ConfigError::Invalid`].
+    pub fn invalid(key: impl Into<String>, value: impl ToString, allowed: impl Into<String>) -> Self {
+        Self::Invalid { key: key.into(), value: value.to_string(), allowed: allowed.into() }
+    }
+}
+
+/// Checks a value of a section; implemented by every section type.
+pub trait Validate {
+    /// Returns the first problem found, naming the key with the section prefix.
+    fn validate(&self) -> Result<(), ConfigError>;
+}
+
+/// A parsed configuration file whose section names were checked.
+#[derive(Debug, Clone, Default)]
+pub struct ConfigFile {
+    /// Where it came from (for messages), or `<inline>`.
+    pub origin: String,
+    table: toml::Table,
+}
+
+impl ConfigFile {
+    /// Reads and parses a file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::Read { path: path.to_path_buf(), reason: e.to_string() })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses TOML text; `origin` is used in messages.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError::Syntax {
+            context: origin.to_string(),
+            reason: e.to_string(),
+        })?;
+        for (name, value) in &table {
+            if !SECTIONS.contains(&name.as_str()) {
+                return Err(ConfigError::UnknownSection(name.clone()));
+            }
+            if !value.is_table() {
+                return Err(ConfigError::Syntax {
+                    context: origin.to_string(),
+                    reason: format!("`{name}` must be a section ([{name}]), not a plain value"),
+                });
+            }
+        }
+        Ok(Self { origin: origin.to_string(), table })
+    }
+
+    /// True when the file has the section.
+    pub fn has(&self, section: &str) -> bool {
+        self.table.contains_key(section)
+    }
+
+    /// Deserialises one section (defaults where absent) and validates it.
+    pub fn section<T>(&self, name: &str) -> Result<T, ConfigError>
+    where
+        T: DeserializeOwned + Default + Validate,
+    {
+        debug_assert!(SECTIONS.contains(&name), "section [{name}] missing from SECTIONS");
+        let value: T = match self.table.get(name) {
+            None => T::default(),
+            Some(v) => T::deserialize(v.clone()).map_err(|e| ConfigError::Syntax {
+                context: format!("{} [{name}]", self.origin),
+                reason: e.to_string(),
+            })?,
+        };
+        value.validate()?;
+        Ok(value)
+    }
+}
+
+/// Loads the file at `path`, or an empty configuration (all defaults) when `path` is `None`.
+pub fn load_or_default(path: Option<&Path>) -> Result<ConfigFile, ConfigError> {
+    match path {
+        Some(p) => ConfigFile::load(p),
+        None => Ok(ConfigFile { origin: "<defaults>".into(), table: toml::Table::new() }),
+    }
+}
+
+/// `[ipc]`: how the processes of one stack find each other.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IpcConfig {
+    /// iceoryx2 file prefix: stacks with different prefixes never see each other.
+    pub prefix: String,
+}
+
+impl Default for IpcConfig {
+    fn default() -> Self {
+        Self { prefix: "obqac".into() }
+    }
+}
+
+impl Validate for IpcConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        let ok = !self.prefix.is_empty()
+            && self.prefix.len() <= 64
+            && self.prefix.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+        if ok {
+            Ok(())
+        } else {
+            Err(ConfigError::invalid("ipc.prefix", &self.prefix, "1..64 characters of [A-Za-z0-9_.-]"))
+        }
+    }
+}
+
+/// `lo <= v <= hi` and finite, else an error naming `key`.
+pub fn check_range(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(key, v, format!("must be a finite number in [{lo}, {hi}]")))
+    }
+}
+
+/// `v > 0` and finite (and at most `hi`), else an error naming `key`.
+pub fn check_positive(key: &str, v: f64, hi: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 && v <= hi {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(key, v, format!("must be a finite number in (0, {hi}]")))
+    }
+}
+
+/// Integer `lo <= v <= hi`, else an error naming `key`.
+pub fn check_int(key: &str, v: i64, lo: i64, hi: i64) -> Result<(), ConfigError> {
+    if v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(key, v, format!("must be an integer in [{lo}, {hi}]")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Demo {
+        rate_hz: f64,
+    }
+    impl Validate for Demo {
+        fn validate(&self) -> Result<(), ConfigError> {
+            if self.rate_hz == 0.0 { Ok(()) } else { check_positive("bridge.rate_hz", self.rate_hz, 1000.0) }
+        }
+    }
+
+    #[test]
+    fn unknown_section_is_an_error_naming_it() {
+        let err = ConfigFile::parse("[brigde]\nrate_hz = 1\n", "t.toml").unwrap_err();
+        assert_eq!(err, ConfigError::UnknownSection("brigde".into()));
+        assert!(err.to_string().contains("known sections: ipc"));
+    }
+
+    #[test]
+    fn unknown_key_is_an_error_naming_the_key() {
+        let f = ConfigFile::parse("[bridge]\nrate_hzz = 1.0\n", "t.toml").unwrap();
+        let msg = f.section::<Demo>("bridge").unwrap_err().to_string();
+        assert!(msg.contains("rate_hzz"), "{msg}");
+        assert!(msg.contains("t.toml [bridge]"), "{msg}");
+    }
+
+    #[test]
+    fn out_of_range_names_key_and_range() {
+        let f = ConfigFile::parse("[bridge]\nrate_hz = 5000.0\n", "t.toml").unwrap();
+        let msg = f.section::<Demo>("bridge").unwrap_err().to_string();
+        assert_eq!(msg, "bridge.rate_hz = 5000: must be a finite number in (0, 1000]");
+    }
+
+    #[test]
+    fn missing_section_gives_defaults() {
+        let f = ConfigFile::parse("", "t.toml").unwrap();
+        assert_eq!(f.section::<IpcConfig>("ipc").unwrap().prefix, "obqac");
+    }
+
+    #[test]
+    fn bad_prefix_is_rejected() {
+        let f = ConfigFile::parse("[ipc]\nprefix = \"a/b\"\n", "t.toml").unwrap();
+        assert!(f.section::<IpcConfig>("ipc").unwrap_err().to_string().starts_with("ipc.prefix"));
+    }
+
+    #[test]
+    fn plain_value_at_top_level_is_rejected() {
+        assert!(ConfigFile::parse("ipc = 3\n", "t.toml").is_err());
+    }
+}

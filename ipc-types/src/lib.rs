@@ -1,0 +1,27 @@
+//! Shared vocabulary of the obqac processes: the samples they exchange over iceoryx2, the services
+//! those samples travel on, the monotonic clock they are stamped with, and the loader of the one
+//! configuration file the whole stack shares.
+
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod samples;
+pub mod services;
+
+pub use config::{ConfigError, ConfigFile, IpcConfig, Validate};
+pub use samples::*;
+pub use services::{IpcError, Topic, TopicPublisher, TopicSubscriber, create_node};
+
+/// `CLOCK_MONOTONIC` in nanoseconds: the time base of every sample's `*_ns` field.
+pub fn mono_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Age of a monotonic timestamp at `now_ns`, [`NEVER`] when the stamp is 0 (never received) or
+/// in the future.
+pub fn age_ns(stamp_ns: u64, now_ns: u64) -> u64 {
+    if stamp_ns == 0 || stamp_ns > now_ns { NEVER } else { now_ns - stamp_ns }
+}

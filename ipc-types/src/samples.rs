@@ -1,0 +1,434 @@
+//! The samples the processes exchange. All are `#[repr(C)]`, `Copy`, self-contained and fixed-size so
+//! that iceoryx2 can hand them over in shared memory without serialisation.
+//!
+//! Conventions (the one place they are written down for the wire):
+//! - times `*_ns` are `CLOCK_MONOTONIC` nanoseconds of this machine (see [`crate::mono_ns`]);
+//! - positions are metres in the local ENU frame of the configured datum (x east, y north, z up);
+//! - headings are radians, counter-clockwise from +x (east), wrapped to (-pi, pi];
+//! - body-frame vectors are forward-left-up (ROS REP-103);
+//! - a pose is `(theta, x, y, z)` and a command `(omega_z, v_x, v_y, v_z)`, as in the paper's eq. 1;
+//! - a missing floating-point value is `NaN`, a missing age or time is [`NEVER`].
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Marker for "no such time" in `u64` nanosecond fields.
+pub const NEVER: u64 = u64::MAX;
+
+/// One GNSS epoch as published by `obqac-gps`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::GnssFix")]
+pub struct GnssFix {
+    /// Monotonic time at which the first byte of the epoch was received.
+    pub t_rx_ns: u64,
+    /// Increments by one per published epoch.
+    pub seq: u64,
+    /// UTC time of the fix, seconds since midnight (NaN when the receiver did not send it).
+    pub utc_time_s: f64,
+    /// UTC date as `yyyymmdd` from RMC, 0 when unknown.
+    pub utc_date: u32,
+    /// GGA fix quality (0 none, 1 GPS, 2 DGPS, 4 RTK fixed, 5 RTK float, ...).
+    pub quality: u8,
+    /// Satellites used.
+    pub sats: u8,
+    /// Bit flags, see `GnssFix::FLAG_*`.
+    pub flags: u16,
+    /// Local ENU position of the antenna about the configured datum, metres.
+    pub enu: [f64; 3],
+    /// Geodetic latitude, degrees (WGS84).
+    pub lat_deg: f64,
+    /// Geodetic longitude, degrees (WGS84).
+    pub lon_deg: f64,
+    /// Altitude above mean sea level, metres (GGA).
+    pub alt_msl_m: f64,
+    /// Geoid separation, metres (GGA); ellipsoidal height = `alt_msl_m + geoid_sep_m`.
+    pub geoid_sep_m: f64,
+    /// Horizontal dilution of precision.
+    pub hdop: f64,
+    /// 1-sigma standard deviations (east, north, up) from GST, metres (NaN when absent).
+    pub sigma_enu: [f64; 3],
+    /// Age of the differential corrections, seconds (NaN when absent).
+    pub correction_age_s: f64,
+    /// Differential reference station id (0 when absent).
+    pub station_id: u32,
+    /// Padding, always zero.
+    pub _pad: u32,
+}
+
+impl GnssFix {
+    /// The fix passed the driver's quality gate and its position may be used for control.
+    pub const FLAG_POSITION_VALID: u16 = 1 << 0;
+    /// `sigma_enu` holds GST values of this epoch.
+    pub const FLAG_HAS_GST: u16 = 1 << 1;
+    /// Speed and course from RMC/VTG were present.
+    pub const FLAG_HAS_VELOCITY: u16 = 1 << 2;
+
+    /// True when the driver's quality gate accepted this fix.
+    pub fn position_valid(&self) -> bool {
+        self.flags & Self::FLAG_POSITION_VALID != 0
+    }
+}
+
+impl Default for GnssFix {
+    fn default() -> Self {
+        Self {
+            t_rx_ns: 0,
+            seq: 0,
+            utc_time_s: f64::NAN,
+            utc_date: 0,
+            quality: 0,
+            sats: 0,
+            flags: 0,
+            enu: [f64::NAN; 3],
+            lat_deg: f64::NAN,
+            lon_deg: f64::NAN,
+            alt_msl_m: f64::NAN,
+            geoid_sep_m: f64::NAN,
+            hdop: f64::NAN,
+            sigma_enu: [f64::NAN; 3],
+            correction_age_s: f64::NAN,
+            station_id: 0,
+            _pad: 0,
+        }
+    }
+}
+
+/// One attitude sample as published by `obqac-imu`, already converted to ENU / FLU.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::ImuSample")]
+pub struct ImuSample {
+    /// Monotonic receive time.
+    pub t_rx_ns: u64,
+    /// Increments by one per published sample.
+    pub seq: u64,
+    /// Sensor time since start-up (VectorNav TimeStartup), ns; [`NEVER`] when not sent.
+    pub sensor_time_ns: u64,
+    /// Heading in ENU, CCW from east, wrapped, including the mounting yaw offset.
+    pub heading_enu_rad: f64,
+    /// Roll about the body forward axis (FLU), rad.
+    pub roll_rad: f64,
+    /// Pitch about the body left axis (FLU), rad; positive is nose down.
+    pub pitch_rad: f64,
+    /// Body angular rates in FLU, rad/s.
+    pub gyro_flu: [f64; 3],
+    /// Body specific force in FLU, m/s^2 (NaN when not sent).
+    pub accel_flu: [f64; 3],
+    /// Raw yaw, pitch, roll as the sensor reports them (NED, degrees).
+    pub ypr_ned_deg: [f64; 3],
+    /// INS status word with reserved bits masked (0 when not sent).
+    pub ins_status: u16,
+    /// INS mode (bits 0..1 of the status: 0 not tracking, 1 aligning, 2 tracking, 3 loss of GNSS).
+    pub ins_mode: u8,
+    /// Bit flags, see `ImuSample::FLAG_*`.
+    pub flags: u8,
+    /// Padding, always zero.
+    pub _pad: u32,
+}
+
+impl ImuSample {
+    /// Attitude fields hold values of this sample.
+    pub const FLAG_HAS_ATTITUDE: u8 = 1 << 0;
+    /// `gyro_flu` holds values of this sample.
+    pub const FLAG_HAS_GYRO: u8 = 1 << 1;
+    /// `ins_status` holds the sensor's INS status.
+    pub const FLAG_HAS_INS_STATUS: u8 = 1 << 2;
+    /// The sensor reported an error bit in the INS status.
+    pub const FLAG_SENSOR_ERROR: u8 = 1 << 3;
+}
+
+impl Default for ImuSample {
+    fn default() -> Self {
+        Self {
+            t_rx_ns: 0,
+            seq: 0,
+            sensor_time_ns: NEVER,
+            heading_enu_rad: f64::NAN,
+            roll_rad: f64::NAN,
+            pitch_rad: f64::NAN,
+            gyro_flu: [f64::NAN; 3],
+            accel_flu: [f64::NAN; 3],
+            ypr_ned_deg: [f64::NAN; 3],
+            ins_status: 0,
+            ins_mode: 0,
+            flags: 0,
+            _pad: 0,
+        }
+    }
+}
+
+/// Which CRC form the robot's HighState packets carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum CrcForm {
+    /// No valid packet seen yet.
+    #[default]
+    Unknown = 0,
+    /// The SDK's plain CRC-32.
+    Plain = 1,
+    /// The SDK's "encrypted" CRC form.
+    Encrypted = 2,
+}
+
+/// The robot's own state, as decoded by `obqac-bridge` from HighState.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::RobotState")]
+pub struct RobotState {
+    /// Monotonic receive time of the newest valid HighState (0 when none yet).
+    pub t_rx_ns: u64,
+    /// Increments by one per published sample.
+    pub seq: u64,
+    /// Odometry position in the robot's odometry frame (x forward at boot, y left, z up), m.
+    pub odom_position: [f64; 3],
+    /// Odometry velocity, m/s, as the robot reports it.
+    pub odom_velocity: [f64; 3],
+    /// Yaw rate, rad/s.
+    pub yaw_speed: f64,
+    /// IMU quaternion (w, x, y, z).
+    pub imu_quaternion: [f64; 4],
+    /// IMU roll, pitch, yaw, rad (the yaw is the odometry heading, CCW).
+    pub imu_rpy: [f64; 3],
+    /// IMU gyroscope, rad/s.
+    pub imu_gyro: [f64; 3],
+    /// IMU accelerometer, m/s^2.
+    pub imu_accel: [f64; 3],
+    /// Body height, m.
+    pub body_height: f64,
+    /// Foot contact forces (FR, FL, RR, RL), raw units.
+    pub foot_force: [i16; 4],
+    /// Battery cell voltages, mV.
+    pub cell_voltage_mv: [u16; 10],
+    /// Battery current, mA (negative when discharging).
+    pub battery_current_ma: i32,
+    /// Wireless remote stick axes (lx, rx, ry, ly), -1..1.
+    pub remote_sticks: [f32; 4],
+    /// Wireless remote button bits (see the bridge docs).
+    pub remote_buttons: u16,
+    /// Robot mode byte.
+    pub mode: u8,
+    /// Gait type byte.
+    pub gait_type: u8,
+    /// Battery state of charge, percent.
+    pub battery_soc: u8,
+    /// [`CrcForm`] as a byte.
+    pub crc_form: u8,
+    /// 1 when no valid HighState arrived within the link-loss timeout.
+    pub link_lost: u8,
+    /// Padding, always zero.
+    pub _pad: u8,
+    /// HighCmd datagrams sent.
+    pub packets_sent: u64,
+    /// Valid HighState datagrams received.
+    pub packets_received: u64,
+    /// Datagrams dropped for a bad CRC.
+    pub crc_errors: u64,
+    /// Datagrams dropped for a wrong head, length or level flag.
+    pub malformed: u64,
+    /// Datagrams dropped because they came from another address than the robot's.
+    pub wrong_source_drops: u64,
+    /// Age of the newest valid HighState when this sample was published, ns ([`NEVER`] if none).
+    pub last_rx_age_ns: u64,
+}
+
+/// A velocity command from the controller to the bridge.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::VelocityCommand")]
+pub struct VelocityCommand {
+    /// Increments by one per published command.
+    pub seq: u64,
+    /// Monotonic time at which the command was computed.
+    pub t_computed_ns: u64,
+    /// The bridge never applies the command after this monotonic time.
+    pub valid_until_ns: u64,
+    /// `(omega_z, v_x, v_y, v_z)`: yaw rate (rad/s) and body-frame FLU velocities (m/s).
+    pub u: [f64; 4],
+    /// Commanded body height (absolute, m); NaN keeps the bridge's default height.
+    pub body_height_m: f64,
+    /// 1 when the controller asks for hold: the bridge sends zero velocity.
+    pub hold: u8,
+    /// The controller state ([`ControllerState`] as a byte) that produced the command.
+    pub state: u8,
+    /// Padding, always zero.
+    pub _pad: [u8; 6],
+}
+
+impl VelocityCommand {
+    /// A hold command: zero velocity, valid for `valid_for_ns` from `now_ns`.
+    pub fn hold(seq: u64, now_ns: u64, valid_for_ns: u64, state: ControllerState) -> Self {
+        Self {
+            seq,
+            t_computed_ns: now_ns,
+            valid_until_ns: now_ns.saturating_add(valid_for_ns),
+            u: [0.0; 4],
+            body_height_m: f64::NAN,
+            hold: 1,
+            state: state as u8,
+            _pad: [0; 6],
+        }
+    }
+
+    /// True when the command may be applied at `now_ns`: not a hold, not expired, finite.
+    pub fn is_applicable(&self, now_ns: u64) -> bool {
+        self.hold == 0 && now_ns <= self.valid_until_ns && self.u.iter().all(|v| v.is_finite())
+    }
+}
+
+/// The controller daemon's states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum ControllerState {
+    /// Publishes hold; waits for an operator start.
+    #[default]
+    Idle = 0,
+    /// Tracking the path.
+    Tracking = 1,
+    /// Holding because of a fault or an operator pause; needs a resume.
+    Hold = 2,
+    /// The end of the path was reached and the robot is at rest.
+    Finished = 3,
+    /// A latched fault (overrun burst); needs a stop.
+    Fault = 4,
+}
+
+impl ControllerState {
+    /// Decodes the byte form; unknown bytes map to `Hold` (any doubt means hold).
+    pub fn from_u8(b: u8) -> Self {
+        match b {
+            0 => Self::Idle,
+            1 => Self::Tracking,
+            3 => Self::Finished,
+            4 => Self::Fault,
+            _ => Self::Hold,
+        }
+    }
+
+    /// Lower-case name for logs and status output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Idle => "idle",
+            Self::Tracking => "tracking",
+            Self::Hold => "hold",
+            Self::Finished => "finished",
+            Self::Fault => "fault",
+        }
+    }
+}
+
+/// Published by the controller every cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::ControllerStatus")]
+pub struct ControllerStatus {
+    /// Monotonic time of the cycle start.
+    pub t_ns: u64,
+    /// Cycle counter.
+    pub cycle: u64,
+    /// Pose used this cycle `(theta, x, y, z)`.
+    pub pose: [f64; 4],
+    /// Reference `(theta, x, y, z)` of this cycle.
+    pub reference: [f64; 4],
+    /// Command published this cycle.
+    pub u: [f64; 4],
+    /// Position error, m.
+    pub pos_err_m: f64,
+    /// Wrapped heading error, rad.
+    pub heading_err_rad: f64,
+    /// Compute time of this cycle, ns.
+    pub compute_ns: u64,
+    /// Wake-up lateness of this cycle, ns.
+    pub lateness_ns: u64,
+    /// Cycles whose compute overran the budget or started too late.
+    pub overruns: u64,
+    /// Cycles skipped to keep the phase.
+    pub missed_cycles: u64,
+    /// Age of the newest GNSS fix, IMU sample, robot state, ns ([`NEVER`] if none).
+    pub input_age_ns: [u64; 3],
+    /// Bit set of hold causes, see `ControllerStatus::HOLD_*`.
+    pub hold_causes: u32,
+    /// Completed laps.
+    pub lap: u32,
+    /// Index of the current reference sample.
+    pub ref_index: u64,
+    /// [`ControllerState`] as a byte.
+    pub state: u8,
+    /// Padding, always zero.
+    pub _pad: [u8; 7],
+}
+
+impl ControllerStatus {
+    /// No pose, or the pose is older than its freshness limit.
+    pub const HOLD_POSE_STALE: u32 = 1 << 0;
+    /// The GNSS fix is below the quality gate.
+    pub const HOLD_GNSS_QUALITY: u32 = 1 << 1;
+    /// The bridge reports link loss to the robot, or no robot state arrives.
+    pub const HOLD_ROBOT_LINK: u32 = 1 << 2;
+    /// A burst of deadline overruns.
+    pub const HOLD_OVERRUN: u32 = 1 << 3;
+    /// The operator paused.
+    pub const HOLD_OPERATOR: u32 = 1 << 4;
+    /// The IMU sample is stale or reports a sensor error.
+    pub const HOLD_IMU: u32 = 1 << 5;
+    /// This cycle overran its budget or started late.
+    pub const HOLD_DEADLINE: u32 = 1 << 6;
+}
+
+/// Ground-truth pose of the simulated robot (fake Go1 only), for simulated sensors and tests.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::GroundTruth")]
+pub struct GroundTruth {
+    /// Monotonic simulation time.
+    pub t_ns: u64,
+    /// Increments by one per published sample.
+    pub seq: u64,
+    /// True pose `(theta, x, y, z)` in the world ENU frame.
+    pub q: [f64; 4],
+    /// True body velocity `(omega_z, v_x, v_y, v_z)` after the actuator lag.
+    pub u_true: [f64; 4],
+    /// Robot mode byte the fake robot is in.
+    pub mode: u8,
+    /// Padding, always zero.
+    pub _pad: [u8; 7],
+}
+
+/// Which driver a [`DriverStatus`] describes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum DriverKind {
+    /// Unknown.
+    #[default]
+    Unknown = 0,
+    /// `obqac-gps`.
+    Gnss = 1,
+    /// `obqac-imu`.
+    Imu = 2,
+}
+
+/// Health of a serial driver, published about once a second and on every change of port state.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::DriverStatus")]
+pub struct DriverStatus {
+    /// Monotonic publish time.
+    pub t_ns: u64,
+    /// Increments by one per published sample.
+    pub seq: u64,
+    /// Bytes per second received over the last interval.
+    pub bytes_per_s: f64,
+    /// Frames (sentences or packets) decoded.
+    pub frames_ok: u64,
+    /// Frames rejected (checksum, syntax, unsupported layout).
+    pub frames_bad: u64,
+    /// Age of the newest valid sample, ns ([`NEVER`] if none).
+    pub last_valid_age_ns: u64,
+    /// Times the port was (re)opened.
+    pub reopen_count: u64,
+    /// [`DriverKind`] as a byte.
+    pub kind: u8,
+    /// 1 when the serial port is open.
+    pub port_open: u8,
+    /// Padding, always zero.
+    pub _pad: [u8; 6],
+}
