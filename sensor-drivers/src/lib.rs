@@ -1,1 +1,11 @@
-//! Placeholder: filled in by its issue.
+//! obqac sensor drivers: the RTK GNSS receiver (NMEA 0183) and the VectorNav VN-200 (binary and
+//! ASCII), converted at the driver boundary to the stack's ENU/FLU conventions and published over
+//! iceoryx2; plus replay of recorded byte streams and simulated sensors on pseudo-terminals.
+//!
+//! The parsers are pure functions over byte slices and never panic; the binaries own the I/O.
+
+#![warn(missing_docs)]
+
+pub mod framing;
+pub mod nmea;
+pub mod vectornav;

@@ -1,0 +1,276 @@
+//! VectorNav ASCII messages: `$VNYMR`, `$VNQMR`, `$VNINS`, and the register replies and errors the
+//! device-configuration step reads. Checksums are the NMEA 8-bit XOR (2 hex digits), CRC-16 (4 hex
+//! digits), or `XX`, which the protocol defines as "not checked".
+
+use super::crc::crc16;
+use crate::framing::Reject;
+use crate::nmea::fields::{Bad, Fields, opt_f64, opt_u32};
+use crate::nmea::frame::{hex2, hex4, split_sentence, xor_checksum};
+
+/// Verifies a `$VN...*hh`, `$VN...*hhhh` or `$VN...*XX` line (`$` through the digits).
+pub fn verify(line: &[u8]) -> Result<(), Reject> {
+    let (body, sum) = split_sentence(line).ok_or(Reject::NoChecksum)?;
+    match sum.len() {
+        2 if sum == b"XX" => Ok(()),
+        2 => match hex2(sum) {
+            Some(want) if xor_checksum(body) == want => Ok(()),
+            _ => Err(Reject::Checksum),
+        },
+        4 => match hex4(sum) {
+            Some(want) if crc16(body) == want => Ok(()),
+            _ => Err(Reject::Checksum),
+        },
+        0 => Err(Reject::NoChecksum),
+        _ => Err(Reject::Checksum),
+    }
+}
+
+/// Appends `$body*hh\r\n` with the XOR checksum (commands to the sensor, simulator output).
+pub fn push_with_xor(body: &str, out: &mut Vec<u8>) {
+    out.push(b'$');
+    out.extend_from_slice(body.as_bytes());
+    out.extend_from_slice(format!("*{:02X}\r\n", xor_checksum(body.as_bytes())).as_bytes());
+}
+
+/// Appends `$body*hhhh\r\n` with the CRC-16 checksum.
+pub fn push_with_crc(body: &str, out: &mut Vec<u8>) {
+    out.push(b'$');
+    out.extend_from_slice(body.as_bytes());
+    out.extend_from_slice(format!("*{:04X}\r\n", crc16(body.as_bytes())).as_bytes());
+}
+
+/// `$VNYMR`: yaw, pitch, roll (deg), magnetic (Gauss), acceleration (m/s^2), angular rate (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Ymr {
+    /// Yaw, pitch, roll, degrees (NED/FRD).
+    pub ypr_deg: [f64; 3],
+    /// Magnetic field, Gauss, FRD.
+    pub mag: [f64; 3],
+    /// Acceleration, m/s^2, FRD.
+    pub accel: [f64; 3],
+    /// Angular rate, rad/s, FRD.
+    pub gyro: [f64; 3],
+}
+
+/// `$VNQMR`: quaternion (x, y, z, w), magnetic, acceleration, angular rate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Qmr {
+    /// Quaternion x, y, z, w (scalar last), body FRD to NED.
+    pub quat_xyzw: [f64; 4],
+    /// Magnetic field, Gauss, FRD.
+    pub mag: [f64; 3],
+    /// Acceleration, m/s^2, FRD.
+    pub accel: [f64; 3],
+    /// Angular rate, rad/s, FRD.
+    pub gyro: [f64; 3],
+}
+
+/// `$VNINS`: the INS solution.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Ins {
+    /// GPS time of week, s.
+    pub tow_s: f64,
+    /// GPS week.
+    pub week: u16,
+    /// INS status word as sent (4 hex digits).
+    pub status: u16,
+    /// Yaw, pitch, roll, degrees.
+    pub ypr_deg: [f64; 3],
+    /// Latitude, longitude (deg), altitude (m, ellipsoidal).
+    pub lla: [f64; 3],
+    /// Velocity north, east, down, m/s.
+    pub vel_ned: [f64; 3],
+    /// Attitude uncertainty, deg.
+    pub att_unc_deg: f64,
+    /// Position uncertainty, m.
+    pub pos_unc_m: f64,
+    /// Velocity uncertainty, m/s.
+    pub vel_unc_mps: f64,
+}
+
+/// A register read or write reply (`$VNRRG` / `$VNWRG`), with its fields after the register id.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RegisterReply {
+    /// True for a write reply.
+    pub write: bool,
+    /// Register number.
+    pub register: u16,
+    body: [u8; 96],
+    len: usize,
+}
+
+impl RegisterReply {
+    /// The reply's text after `VNxRG,<reg>,` (may be empty).
+    pub fn values(&self) -> &str {
+        core::str::from_utf8(&self.body[..self.len]).unwrap_or("")
+    }
+}
+
+/// A decoded ASCII message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AsciiMessage {
+    /// `$VNYMR`.
+    Ymr(Ymr),
+    /// `$VNQMR`.
+    Qmr(Qmr),
+    /// `$VNINS`.
+    Ins(Ins),
+    /// `$VNRRG` / `$VNWRG` reply.
+    Register(RegisterReply),
+    /// `$VNERR,<code>`.
+    Error(u8),
+    /// Another well-formed `$VN...` message.
+    Other,
+}
+
+fn num(f: &Fields, i: usize) -> Result<f64, Bad> {
+    let v = opt_f64(f.get(i))?.ok_or(Bad)?;
+    if v.is_finite() { Ok(v) } else { Err(Bad) }
+}
+
+fn arr<const N: usize>(f: &Fields, first: usize) -> Result<[f64; N], Bad> {
+    let mut out = [0.0; N];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = num(f, first + k)?;
+    }
+    Ok(out)
+}
+
+fn check_ypr(ypr: [f64; 3]) -> Result<[f64; 3], Bad> {
+    let [y, p, r] = ypr;
+    if y.abs() <= 180.0 && p.abs() <= 90.0 && r.abs() <= 180.0 { Ok(ypr) } else { Err(Bad) }
+}
+
+/// Decodes an ASCII message body (between `$` and `*`, checksum already verified).
+pub fn parse(body: &[u8]) -> Result<AsciiMessage, Bad> {
+    let f = Fields::split(body).ok_or(Bad)?;
+    let tag = f.get(0);
+    if tag.len() != 5 || !tag.starts_with(b"VN") {
+        return Err(Bad);
+    }
+    Ok(match &tag[2..] {
+        b"YMR" => {
+            if f.len() != 13 {
+                return Err(Bad);
+            }
+            AsciiMessage::Ymr(Ymr {
+                ypr_deg: check_ypr(arr(&f, 1)?)?,
+                mag: arr(&f, 4)?,
+                accel: arr(&f, 7)?,
+                gyro: arr(&f, 10)?,
+            })
+        }
+        b"QMR" => {
+            if f.len() != 14 {
+                return Err(Bad);
+            }
+            let q: [f64; 4] = arr(&f, 1)?;
+            let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if !(0.9..=1.1).contains(&n) {
+                return Err(Bad);
+            }
+            AsciiMessage::Qmr(Qmr { quat_xyzw: q, mag: arr(&f, 5)?, accel: arr(&f, 8)?, gyro: arr(&f, 11)? })
+        }
+        b"INS" => {
+            if f.len() != 16 {
+                return Err(Bad);
+            }
+            let week = opt_u32(f.get(2))?.ok_or(Bad)?;
+            let status = hex4(f.get(3)).ok_or(Bad)?;
+            AsciiMessage::Ins(Ins {
+                tow_s: num(&f, 1)?,
+                week: u16::try_from(week).map_err(|_| Bad)?,
+                status,
+                ypr_deg: check_ypr(arr(&f, 4)?)?,
+                lla: arr(&f, 7)?,
+                vel_ned: arr(&f, 10)?,
+                att_unc_deg: num(&f, 13)?,
+                pos_unc_m: num(&f, 14)?,
+                vel_unc_mps: num(&f, 15)?,
+            })
+        }
+        b"RRG" | b"WRG" => {
+            let register = opt_u32(f.get(1))?.ok_or(Bad)?;
+            let reg_field_end = 5 + 1 + f.get(1).len();
+            let rest = body.get(reg_field_end + 1..).unwrap_or(&[]);
+            let mut reply = RegisterReply {
+                write: tag[2] == b'W',
+                register: u16::try_from(register).map_err(|_| Bad)?,
+                body: [0; 96],
+                len: rest.len().min(96),
+            };
+            reply.body[..reply.len].copy_from_slice(&rest[..reply.len]);
+            AsciiMessage::Register(reply)
+        }
+        b"ERR" => {
+            let code = opt_u32(f.get(1))?.ok_or(Bad)?;
+            AsciiMessage::Error(u8::try_from(code).map_err(|_| Bad)?)
+        }
+        _ => AsciiMessage::Other,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse_line(line: &str) -> AsciiMessage {
+        verify(line.as_bytes()).expect("checksum");
+        let (body, _) = split_sentence(line.as_bytes()).unwrap();
+        parse(body).unwrap()
+    }
+
+    #[test]
+    fn vnymr_vector_from_the_c_library() {
+        let line = "$VNYMR,+100.949,-007.330,+000.715,-00.0049,-00.2449,+00.5397,-01.258,-00.100,-09.701,-00.000018,+00.001122,-00.000551*69";
+        let AsciiMessage::Ymr(m) = parse_line(line) else { panic!() };
+        assert_eq!(m.ypr_deg, [100.949, -7.330, 0.715]);
+        assert_eq!(m.accel, [-1.258, -0.100, -9.701]);
+        assert_eq!(m.gyro, [-0.000018, 0.001122, -0.000551]);
+    }
+
+    #[test]
+    fn vnins_vectors_from_public_readmes() {
+        let line = "$VNINS,224159.474991,2048,8085,-149.042,+013.639,+010.915,+40.09623362,-088.20139124,+00204.179,+000.023,+000.007,-000.248,20.5,02.5,0.20*6F";
+        let AsciiMessage::Ins(m) = parse_line(line) else { panic!() };
+        assert_eq!((m.week, m.status), (2048, 0x8085));
+        assert_eq!(m.ypr_deg, [-149.042, 13.639, 10.915]);
+        assert_eq!(m.lla, [40.09623362, -88.20139124, 204.179]);
+        assert_eq!(m.vel_unc_mps, 0.20);
+        let line = "$VNINS,125176.941097,2332,8206,+082.014,+000.014,+001.063,+51.51992529,-000.11006359,+00089.216,-000.001,-000.008,-000.125,03.9,01.2,0.10*65";
+        let AsciiMessage::Ins(m) = parse_line(line) else { panic!() };
+        assert_eq!(m.status, 0x8206);
+    }
+
+    #[test]
+    fn checksum_forms() {
+        let body = "VNYMR,+100.949,-007.330,+000.715,-00.0049,-00.2449,+00.5397,-01.258,-00.100,-09.701,-00.000018,+00.001122,-00.000551";
+        let mut crc_line = vec![];
+        push_with_crc(body, &mut crc_line);
+        let crc_line = core::str::from_utf8(&crc_line).unwrap().trim_end();
+        assert!(verify(crc_line.as_bytes()).is_ok());
+        assert!(verify(format!("${body}*XX").as_bytes()).is_ok());
+        assert_eq!(verify(format!("${body}*68").as_bytes()), Err(Reject::Checksum));
+        assert_eq!(verify(format!("${body}*0000").as_bytes()), Err(Reject::Checksum));
+        assert_eq!(verify(format!("${body}").as_bytes()), Err(Reject::NoChecksum));
+    }
+
+    #[test]
+    fn register_replies_and_errors() {
+        let mut out = vec![];
+        push_with_xor("VNWRG,75,1,8,01,1139", &mut out);
+        let line = core::str::from_utf8(&out).unwrap().trim_end();
+        let AsciiMessage::Register(r) = parse_line(line) else { panic!() };
+        assert!(r.write);
+        assert_eq!((r.register, r.values()), (75, "1,8,01,1139"));
+        assert_eq!(parse(b"VNERR,3"), Ok(AsciiMessage::Error(3)));
+    }
+
+    #[test]
+    fn out_of_range_or_short_messages_are_rejected() {
+        assert_eq!(parse(b"VNYMR,+400.0,0,0,0,0,0,0,0,0,0,0,0"), Err(Bad));
+        assert_eq!(parse(b"VNYMR,1,2,3"), Err(Bad));
+        assert_eq!(parse(b"VNQMR,0,0,0,0,0,0,0,0,0,0,0,0,0"), Err(Bad));
+        assert_eq!(parse(b"GPGGA,1"), Err(Bad));
+    }
+}
