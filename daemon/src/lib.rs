@@ -1,1 +1,9 @@
+//! OBQAC: a single-step optimisation-based kinematic path-tracking controller for the Unitree Go1
+//! (Deniz & Auat Cheein), with the paper's baselines, paths, kinematic simulator and metrics.
 
+pub mod analysis;
+pub mod config;
+pub mod control;
+pub mod model;
+pub mod path;
+pub mod sim;

@@ -116,6 +116,43 @@ impl ConfigFile {
         Ok(Self { origin: origin.to_string(), table })
     }
 
+    /// Lays `top` over `self`: keys of `top` replace those of `self`, section by section.
+    pub fn overlay(&mut self, top: &ConfigFile) {
+        for (name, value) in &top.table {
+            match (self.table.get_mut(name), value) {
+                (Some(toml::Value::Table(base)), toml::Value::Table(over)) => {
+                    for (k, v) in over {
+                        base.insert(k.clone(), v.clone());
+                    }
+                }
+                _ => {
+                    self.table.insert(name.clone(), value.clone());
+                }
+            }
+        }
+        self.origin = top.origin.clone();
+    }
+
+    /// Sets one key (used for command-line overrides). The section must be one of [`SECTIONS`].
+    pub fn set(&mut self, section: &str, key: &str, value: impl Into<toml::Value>) {
+        debug_assert!(SECTIONS.contains(&section), "section [{section}] missing from SECTIONS");
+        let entry =
+            self.table.entry(section.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(t) = entry {
+            t.insert(key.to_string(), value.into());
+        }
+    }
+
+    /// The raw value of `section.key`, if present.
+    pub fn get(&self, section: &str, key: &str) -> Option<&toml::Value> {
+        self.table.get(section)?.get(key)
+    }
+
+    /// The file as TOML text (for recordings and `config show`).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.table).unwrap_or_default()
+    }
+
     /// True when the file has the section.
     pub fn has(&self, section: &str) -> bool {
         self.table.contains_key(section)
@@ -248,6 +285,18 @@ mod tests {
     fn bad_prefix_is_rejected() {
         let f = ConfigFile::parse("[ipc]\nprefix = \"a/b\"\n", "t.toml").unwrap();
         assert!(f.section::<IpcConfig>("ipc").unwrap_err().to_string().starts_with("ipc.prefix"));
+    }
+
+    #[test]
+    fn overlay_replaces_keys_and_keeps_the_rest() {
+        let mut base = ConfigFile::parse("[bridge]\nrate_hz = 1.0\n[ipc]\nprefix = \"a\"\n", "base").unwrap();
+        let top = ConfigFile::parse("[ipc]\nprefix = \"b\"\n", "top.toml").unwrap();
+        base.overlay(&top);
+        base.set("bridge", "extra", 2);
+        assert_eq!(base.get("ipc", "prefix").and_then(|v| v.as_str()), Some("b"));
+        assert_eq!(base.get("bridge", "rate_hz").and_then(|v| v.as_float()), Some(1.0));
+        assert_eq!(base.get("bridge", "extra").and_then(|v| v.as_integer()), Some(2));
+        assert_eq!(base.origin, "top.toml");
     }
 
     #[test]

@@ -1,0 +1,3 @@
+//! Metrics of closed-loop runs and the convergence-time analysis of the paper.
+
+pub mod metrics;

@@ -1,0 +1,73 @@
+//! One simulated experiment assembled from a scenario, the user's configuration file and
+//! command-line overrides, validated together.
+
+use obqac_ipc::config::ConfigFile;
+
+use super::run::RunSetup;
+use super::{Scenario, SimConfig};
+use crate::config::{ControlSetup, ControllerKind};
+use crate::control::{BuildError, ControllerSpec};
+use crate::path::Reference;
+
+/// Look-ahead samples kept past the end of every reference (enough for any horizon we allow).
+pub const MAX_PREVIEW: usize = 200;
+
+/// A validated experiment.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// Scenario name, or "custom".
+    pub scenario: String,
+    /// The merged configuration.
+    pub file: ConfigFile,
+    /// Controller-side sections.
+    pub control: ControlSetup,
+    /// `[sim]`.
+    pub sim: SimConfig,
+    /// The reference trajectory.
+    pub reference: Reference,
+}
+
+impl Experiment {
+    /// Lays `user` over the scenario's values (when given) and validates everything.
+    pub fn new(scenario: Option<Scenario>, user: &ConfigFile) -> Result<Self, BuildError> {
+        let mut file = match scenario {
+            Some(s) => s.config()?,
+            None => ConfigFile::default(),
+        };
+        file.overlay(user);
+        let control = ControlSetup::from_file(&file)?;
+        let sim: SimConfig = file.section("sim")?;
+        let reference =
+            control.path.reference(control.controller.period_s, MAX_PREVIEW).map_err(|e| match e {
+                crate::path::PathError::Config(c) => BuildError::Config(c),
+                other => BuildError::Solver(other.to_string()),
+            })?;
+        let scenario = scenario.map_or("custom".to_string(), |s| s.name().to_string());
+        Ok(Self { scenario, file, control, sim, reference })
+    }
+
+    /// Sampling period.
+    pub fn ts(&self) -> f64 {
+        self.control.controller.period_s
+    }
+
+    /// The controller of `kind` (default: `[controller] kind`) as configured.
+    pub fn spec(
+        &self,
+        kind: Option<ControllerKind>,
+        horizon: Option<usize>,
+    ) -> Result<ControllerSpec, BuildError> {
+        ControllerSpec::from_config(kind.unwrap_or(self.control.controller.kind), &self.file, horizon)
+    }
+
+    /// The run set-up shared by all trials.
+    pub fn run_setup(&self) -> RunSetup<'_> {
+        RunSetup {
+            reference: &self.reference,
+            limits: self.control.limits.limits(),
+            ts: self.ts(),
+            plant: self.sim.plant(),
+            settle_steps: (self.sim.settle_s / self.ts()).ceil() as usize,
+        }
+    }
+}

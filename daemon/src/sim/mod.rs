@@ -1,0 +1,13 @@
+//! The kinematic simulator of the paper's experiments: a plant (eq. 1 with optional noise,
+//! actuator lag and delay), scenarios, single runs and parallel Monte Carlo trials.
+
+pub mod config;
+pub mod experiment;
+pub mod plant;
+pub mod run;
+pub mod scenario;
+
+pub use config::{SimConfig, StartMode};
+pub use experiment::Experiment;
+pub use run::{RunResult, Start, Trials, run_once, run_trials};
+pub use scenario::Scenario;
