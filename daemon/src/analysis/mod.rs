@@ -1,3 +1,5 @@
 //! Metrics of closed-loop runs and the convergence-time analysis of the paper.
 
 pub mod metrics;
+pub mod plots;
+pub mod reach;

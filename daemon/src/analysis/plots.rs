@@ -1,0 +1,1 @@
+//! Figures of runs, trials and controller comparisons (plotters, PNG and SVG).
