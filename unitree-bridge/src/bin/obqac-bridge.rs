@@ -1,1 +1,100 @@
-fn main() {}
+//! `obqac-bridge`: velocity commands from iceoryx2 to the Go1's HighCmd, HighState back to
+//! `RobotState`. Prints `listening on ADDR` on stdout once it is ready.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+
+use anyhow::Context;
+use clap::Parser;
+use obqac_ipc::{IpcConfig, Validate, config::load_or_default};
+use obqac_unitree::bridge::{BridgeConfig, RunOptions, measure, run};
+use obqac_unitree::rt;
+
+/// Bridge between the obqac controller (iceoryx2) and a Unitree Go1 (high-level UDP).
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// Stack configuration file (TOML, sections [ipc] and [bridge]); built-in defaults when absent.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Override bridge.robot_addr (host:port).
+    #[arg(long, value_name = "HOST:PORT")]
+    robot: Option<String>,
+    /// Override bridge.bind_addr (host:port; port 0 picks a free port).
+    #[arg(long, value_name = "HOST:PORT")]
+    bind: Option<String>,
+    /// Override bridge.rate_hz.
+    #[arg(long, value_name = "HZ")]
+    rate_hz: Option<f64>,
+    /// Run for SECONDS with an internal 50 Hz command source, then print send-period jitter and
+    /// command-to-wire latency and exit.
+    #[arg(long, value_name = "SECONDS")]
+    measure: Option<f64>,
+    /// Validate the configuration, print the effective [bridge] section and exit.
+    #[arg(long)]
+    check_config: bool,
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
+
+    let file = load_or_default(args.config.as_deref())?;
+    let ipc: IpcConfig = file.section("ipc")?;
+    let mut cfg: BridgeConfig = file.section("bridge")?;
+    if let Some(r) = args.robot {
+        cfg.robot_addr = r;
+    }
+    if let Some(b) = args.bind {
+        cfg.bind_addr = b;
+    }
+    if let Some(r) = args.rate_hz {
+        cfg.rate_hz = r;
+    }
+    cfg.validate().context("after command-line overrides")?;
+    if args.check_config {
+        println!("{cfg:#?}");
+        return Ok(());
+    }
+    let measure_ns = match args.measure {
+        Some(s) if s.is_finite() && s > 0.0 && s <= 3600.0 => Some((s * 1e9) as u64),
+        Some(s) => anyhow::bail!("--measure {s}: must be in (0, 3600] seconds"),
+        None => None,
+    };
+
+    let stop = rt::termination_flag().context("installing SIGTERM/SIGINT handlers")?;
+    let cpu = usize::try_from(cfg.cpu).ok();
+    let prio = (cfg.rt_priority > 0).then_some(cfg.rt_priority as i32);
+    for w in rt::setup_realtime(cfg.lock_memory, cpu, prio) {
+        tracing::warn!("real-time setup: {w} (continuing without it)");
+    }
+
+    let source_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let source = measure_ns.map(|_| measure::spawn_command_source(ipc.clone(), source_stop.clone()));
+    let opts = RunOptions { stop, measure_ns };
+    let summary = run(&cfg, &ipc, &opts, |addr| {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "listening on {addr}");
+        let _ = out.flush();
+    })?;
+    source_stop.store(true, Ordering::Relaxed);
+    if let Some(h) = source {
+        let _ = h.join();
+    }
+    if let Some(report) = summary.measure {
+        print!("{report}");
+        let s = summary.stats;
+        println!(
+            "packets: sent={} received={} crc_errors={} overruns={}",
+            s.sent, s.received, s.crc_errors, s.overruns
+        );
+    }
+    Ok(())
+}

@@ -1,1 +1,15 @@
-//! The bridge process.
+//! `obqac-bridge`: the only process that talks to the robot. It turns the newest fresh
+//! [`obqac_ipc::VelocityCommand`] into HighCmd datagrams on an absolute send grid (and at once when a
+//! command arrives), falls back to zero velocity whenever the command is missing, stale, expired or a
+//! hold, and publishes the robot's HighState as [`obqac_ipc::RobotState`].
+
+pub mod command;
+pub mod config;
+pub mod measure;
+pub mod run;
+pub mod state;
+
+pub use command::{CmdBuilder, Decision, ZeroReason, decide};
+pub use config::{BridgeConfig, Gait, HoldBehaviour};
+pub use run::{RunError, RunOptions, run};
+pub use state::{LinkStats, Rx, classify};
