@@ -2,6 +2,7 @@
 //! (Deniz & Auat Cheein), with the paper's baselines, paths, kinematic simulator and metrics.
 
 pub mod analysis;
+pub mod cli;
 pub mod config;
 pub mod control;
 pub mod model;

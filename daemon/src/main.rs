@@ -1,1 +1,46 @@
-fn main() {}
+//! `obqac`: simulate, compare and analyse the OBQAC path-tracking controller and its baselines.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use obqac::cli::{self, CliError};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "obqac",
+    version,
+    about = "OBQAC path tracking for the Unitree Go1: simulate, compare, analyse"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Closed-loop simulation of one controller in one scenario.
+    Sim(cli::sim::SimArgs),
+    /// Run several controllers on the same random starts and print the paper's comparison.
+    Compare(cli::compare::CompareArgs),
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Sim(a) => cli::sim::run(a),
+        Command::Compare(a) => cli::compare::run(a).map_err(CliError::Runtime),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

@@ -3,3 +3,4 @@
 pub mod metrics;
 pub mod plots;
 pub mod reach;
+pub mod summary;
