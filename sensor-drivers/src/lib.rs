@@ -6,6 +6,12 @@
 
 #![warn(missing_docs)]
 
+pub mod config;
+pub mod frames;
 pub mod framing;
+pub mod geodesy;
+pub mod gps;
+pub mod imu;
 pub mod nmea;
+pub mod ratelog;
 pub mod vectornav;

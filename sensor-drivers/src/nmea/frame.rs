@@ -51,7 +51,7 @@ pub fn hex4(b: &[u8]) -> Option<u16> {
 /// `*`) and the checksum digits.
 #[inline]
 pub fn split_sentence(frame: &[u8]) -> Option<(&[u8], &[u8])> {
-    let star = frame.iter().rposition(|&b| b == b'*')?;
+    let star = frame.iter().rposition(|&b| b == b'*').filter(|&s| s >= 1)?;
     Some((&frame[1..star], &frame[star + 1..]))
 }
 
@@ -72,19 +72,19 @@ fn trim_trailing_blanks(mut s: &[u8]) -> &[u8] {
 }
 
 /// Finds the next NMEA sentence in `input`. The returned frame spans `$` through the checksum
-/// digits (no line end). Sentences may end with CR, LF, or directly with the `$` of the next one.
+/// digits (no line end). A sentence must end with CR or LF.
 ///
-/// `verify` decides whether a candidate line is acceptable (the XOR checksum for NMEA; the
+/// `max_len` bounds the sentence from `$` to the checksum digits; `verify` decides whether a candidate line is acceptable (the XOR checksum for NMEA; the
 /// VectorNav ASCII framer passes its own that also knows CRC16 and `*XX`).
 #[inline]
-pub fn extract_with(input: &[u8], verify: impl Fn(&[u8]) -> Result<(), Reject>) -> Step {
+pub fn extract_with(input: &[u8], max_len: usize, verify: impl Fn(&[u8]) -> Result<(), Reject>) -> Step {
     let Some(start) = input.iter().position(|&b| b == b'$') else {
         return Step::Skip { consumed: input.len(), garbage: count_garbage(input) };
     };
     if start > 0 {
         return Step::Skip { consumed: start, garbage: count_garbage(&input[..start]) };
     }
-    let limit = input.len().min(MAX_SENTENCE + 1);
+    let limit = input.len().min(max_len + 1);
     // Scan the sentence's body for its end.
     for i in 1..limit {
         let b = input[i];
@@ -96,22 +96,17 @@ pub fn extract_with(input: &[u8], verify: impl Fn(&[u8]) -> Result<(), Reject>) 
                 };
             }
             b'$' => {
-                // A sentence without a line end is fine when its checksum holds; otherwise
-                // it was cut off by the next one.
-                return match verify(&input[..i]) {
-                    Ok(()) => Step::Frame { start: 0, end: i, consumed: i },
-                    Err(Reject::Checksum) | Err(Reject::NoChecksum) => {
-                        Step::Reject { start: 0, consumed: i, why: Reject::Truncated }
-                    }
-                    Err(why) => Step::Reject { start: 0, consumed: i, why },
-                };
+                // A second `$` before the line end: the sentence was cut off or merged with the
+                // next. Even a matching checksum is not trusted (gpsd agrees: cold-boot logs
+                // contain `...*1E$GPRMC,...` fragments).
+                return Step::Reject { start: 0, consumed: i, why: Reject::Truncated };
             }
             0x20..=0x7e => {}
             _ => return Step::Reject { start: 0, consumed: i, why: Reject::Binary },
         }
     }
-    if input.len() > MAX_SENTENCE {
-        Step::Reject { start: 0, consumed: MAX_SENTENCE + 1, why: Reject::Overlong }
+    if input.len() > max_len {
+        Step::Reject { start: 0, consumed: max_len + 1, why: Reject::Overlong }
     } else {
         Step::NeedMore { start: 0 }
     }
@@ -120,7 +115,7 @@ pub fn extract_with(input: &[u8], verify: impl Fn(&[u8]) -> Result<(), Reject>) 
 /// [`extract_with`] with the NMEA XOR checksum.
 #[inline]
 pub fn extract(input: &[u8]) -> Step {
-    extract_with(input, verify_xor)
+    extract_with(input, MAX_SENTENCE, verify_xor)
 }
 
 fn count_garbage(bytes: &[u8]) -> usize {
@@ -167,10 +162,11 @@ mod tests {
     }
 
     #[test]
-    fn accepts_lower_case_checksum_and_back_to_back_sentences() {
+    fn accepts_lower_case_checksum_but_not_a_sentence_run_into_the_next() {
         let lower = GGA.replace("*6A", "*6a");
-        let (ok, _) = run(format!("{lower}{GGA}\r\n").as_bytes());
-        assert_eq!(ok.len(), 2);
+        let (ok, bad) = run(format!("{lower}\n{lower}{GGA}\r\n").as_bytes());
+        assert_eq!(ok, vec![lower, GGA.to_string()]);
+        assert_eq!(bad, vec![Reject::Truncated]);
     }
 
     #[test]

@@ -7,6 +7,9 @@ use crate::framing::Reject;
 use crate::nmea::fields::{Bad, Fields, opt_f64, opt_u32};
 use crate::nmea::frame::{hex2, hex4, split_sentence, xor_checksum};
 
+/// Longest ASCII message accepted, `$` through the checksum (`$VNINS` is about 150 bytes).
+pub const MAX_MESSAGE: usize = 256;
+
 /// Verifies a `$VN...*hh`, `$VN...*hhhh` or `$VN...*XX` line (`$` through the digits).
 pub fn verify(line: &[u8]) -> Result<(), Reject> {
     let (body, sum) = split_sentence(line).ok_or(Reject::NoChecksum)?;

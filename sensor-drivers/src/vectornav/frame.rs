@@ -27,7 +27,7 @@ pub fn extract(input: &[u8]) -> Step {
     match input.first() {
         None => Step::NeedMore { start: 0 },
         Some(&SYNC) => extract_binary(input),
-        Some(b'$') => extract_with(input, ascii::verify),
+        Some(b'$') => extract_with(input, ascii::MAX_MESSAGE, ascii::verify),
         Some(_) => {
             let next = input.iter().position(|&b| b == SYNC || b == b'$').unwrap_or(input.len());
             let garbage = input[..next].iter().filter(|&&b| !matches!(b, b'\r' | b'\n' | 0)).count();
