@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Installs (or with --uninstall removes) the obqac stack on the Go1's companion computer:
+# the obqac user, the binaries, the units and /etc/obqac/obqac.toml. Idempotent.
+# Usage: sudo systemd/install.sh [--bin-dir target/release] [--uninstall]
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+bin_dir="$here/../target/release"
+prefix=/usr/local/bin
+units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-controller.service obqac.target)
+bins=(obqac obqac-gps obqac-imu obqac-bridge obqac-controller)
+uninstall=0
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --bin-dir) bin_dir="$2"; shift 2 ;;
+    --uninstall) uninstall=1; shift ;;
+    -h|--help) sed -n 2,4p "$0"; exit 0 ;;
+    *) echo "unknown argument $1" >&2; exit 2 ;;
+  esac
+done
+[ "$(id -u)" = 0 ] || { echo "run as root" >&2; exit 1; }
+
+if [ "$uninstall" = 1 ]; then
+  systemctl disable --now obqac.target 2>/dev/null || true
+  for u in "${units[@]}"; do systemctl stop "$u" 2>/dev/null || true; rm -f "/etc/systemd/system/$u"; done
+  for b in "${bins[@]}"; do rm -f "$prefix/$b"; done
+  systemctl daemon-reload
+  echo "removed units and binaries; kept /etc/obqac, /var/lib/obqac and the obqac user"
+  exit 0
+fi
+
+for b in "${bins[@]}"; do
+  [ -x "$bin_dir/$b" ] || { echo "missing $bin_dir/$b: build with cargo build --release first" >&2; exit 1; }
+done
+getent group obqac >/dev/null || groupadd --system obqac
+id obqac >/dev/null 2>&1 || useradd --system --gid obqac --groups dialout --home-dir /var/lib/obqac --shell /usr/sbin/nologin obqac
+usermod -a -G dialout obqac
+for b in "${bins[@]}"; do install -m 0755 "$bin_dir/$b" "$prefix/$b"; done
+install -d -m 0750 -o root -g obqac /etc/obqac
+[ -f /etc/obqac/obqac.toml ] || install -m 0640 -o root -g obqac "$here/obqac.toml" /etc/obqac/obqac.toml
+"$prefix/obqac" config check /etc/obqac/obqac.toml
+install -d -m 0750 -o obqac -g obqac /var/lib/obqac /var/lib/obqac/recordings
+for u in "${units[@]}"; do install -m 0644 "$here/$u" "/etc/systemd/system/$u"; done
+systemctl daemon-reload
+systemctl enable obqac.target "${units[@]:0:4}"
+echo "installed; start with: systemctl start obqac.target"
