@@ -20,6 +20,8 @@ struct Cli {
 enum Command {
     /// Closed-loop simulation of one controller in one scenario.
     Sim(cli::sim::SimArgs),
+    /// Convergence-time analysis of the paper's eqs. 13-19.
+    Reach(cli::reach::ReachArgs),
     /// Run several controllers on the same random starts and print the paper's comparison.
     Compare(cli::compare::CompareArgs),
 }
@@ -34,6 +36,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Sim(a) => cli::sim::run(a),
+        Command::Reach(a) => cli::reach::run(a),
         Command::Compare(a) => cli::compare::run(a).map_err(CliError::Runtime),
     };
     match result {

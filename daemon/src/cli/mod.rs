@@ -2,6 +2,7 @@
 
 pub mod compare;
 pub mod output;
+pub mod reach;
 pub mod sim;
 
 use std::path::PathBuf;
