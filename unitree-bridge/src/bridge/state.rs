@@ -8,6 +8,7 @@ use crate::codec::{DecodeError, HighState, WireCrc};
 
 /// What one received datagram turned out to be.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)] // by value on purpose: boxing would allocate per datagram
 pub enum Rx {
     /// Not from the configured robot address: dropped unread.
     WrongSource,

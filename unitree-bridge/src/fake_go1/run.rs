@@ -176,10 +176,10 @@ pub fn run(
             }
         }
         while queue.front().is_some_and(|(due, _, _)| *due <= now) {
-            if let Some((_, to, bytes)) = queue.pop_front() {
-                if socket.send_to(&bytes, to).is_ok() {
-                    stats.sent += 1;
-                }
+            if let Some((_, to, bytes)) = queue.pop_front()
+                && socket.send_to(&bytes, to).is_ok()
+            {
+                stats.sent += 1;
             }
         }
     }

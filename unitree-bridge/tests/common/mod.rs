@@ -5,6 +5,7 @@
 
 use std::io::{BufRead, BufReader};
 use std::net::{SocketAddr, UdpSocket};
+use std::os::fd::AsRawFd;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
@@ -156,24 +157,82 @@ impl FakeRobotSocket {
     pub fn new() -> Self {
         let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
         socket.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+        let one: libc::c_int = 1;
+        // SAFETY: setsockopt on our socket with a c_int option value that lives for the call.
+        let rc = unsafe {
+            libc::setsockopt(
+                socket.as_raw_fd(),
+                libc::SOL_SOCKET,
+                libc::SO_TIMESTAMPNS,
+                (&one as *const libc::c_int).cast(),
+                std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+            )
+        };
+        assert_eq!(rc, 0, "SO_TIMESTAMPNS");
         let addr = socket.local_addr().unwrap();
         Self { socket, addr }
     }
 
-    /// The next datagram decoded as HighCmd, with its source and receive time.
-    pub fn recv_cmd(&self) -> Option<(HighCmd, WireCrc, SocketAddr, Instant)> {
-        let mut buf = [0u8; 2048];
-        let (len, from) = self.socket.recv_from(&mut buf).ok()?;
-        let t = Instant::now();
+    /// The next datagram decoded as HighCmd, with its source and the kernel's arrival time
+    /// ([`realtime_ns`] clock), so a test thread that runs late does not blame the bridge.
+    pub fn recv_cmd(&self) -> Option<(HighCmd, WireCrc, SocketAddr, u64)> {
+        let (buf, len, from, t) = self.recv_raw()?;
         assert_eq!(len, HIGH_CMD_LEN, "the bridge only sends HighCmd");
         let d = HighCmd::decode(&buf[..len]).expect("the bridge sends valid HighCmd");
         Some((d.packet, d.crc, from, t))
+    }
+
+    fn recv_raw(&self) -> Option<([u8; 2048], usize, SocketAddr, u64)> {
+        let mut buf = [0u8; 2048];
+        let mut name: libc::sockaddr_in = unsafe { std::mem::zeroed() };
+        let mut iov = libc::iovec { iov_base: buf.as_mut_ptr().cast(), iov_len: buf.len() };
+        let mut control = [0u64; 16];
+        let mut msg: libc::msghdr = unsafe { std::mem::zeroed() };
+        msg.msg_name = (&mut name as *mut libc::sockaddr_in).cast();
+        msg.msg_namelen = std::mem::size_of::<libc::sockaddr_in>() as libc::socklen_t;
+        msg.msg_iov = &mut iov;
+        msg.msg_iovlen = 1;
+        msg.msg_control = control.as_mut_ptr().cast();
+        msg.msg_controllen = std::mem::size_of_val(&control);
+        // SAFETY: every pointer in msg refers to a live local buffer of the stated size.
+        let n = unsafe { libc::recvmsg(self.socket.as_raw_fd(), &mut msg, 0) };
+        if n < 0 {
+            return None;
+        }
+        let mut t = realtime_ns();
+        // SAFETY: walking the control buffer the kernel filled, with the libc CMSG helpers.
+        unsafe {
+            let mut c = libc::CMSG_FIRSTHDR(&msg);
+            while !c.is_null() {
+                if (*c).cmsg_level == libc::SOL_SOCKET && (*c).cmsg_type == libc::SCM_TIMESTAMPNS {
+                    let ts = std::ptr::read_unaligned(libc::CMSG_DATA(c) as *const libc::timespec);
+                    t = ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64;
+                }
+                c = libc::CMSG_NXTHDR(&msg, c);
+            }
+        }
+        let ip = std::net::Ipv4Addr::from(u32::from_be(name.sin_addr.s_addr));
+        let from = SocketAddr::from((ip, u16::from_be(name.sin_port)));
+        Some((buf, n as usize, from, t))
+    }
+
+    /// Discards every datagram already queued.
+    pub fn drain(&self) {
+        self.socket.set_nonblocking(true).unwrap();
+        while self.recv_raw().is_some() {}
+        self.socket.set_nonblocking(false).unwrap();
     }
 
     /// Sends a HighState to `to`.
     pub fn send_state(&self, s: &HighState, to: SocketAddr) {
         self.socket.send_to(&s.encode(WireCrc::Encrypted), to).unwrap();
     }
+}
+
+/// `CLOCK_REALTIME` in ns, the clock of the kernel's receive timestamps.
+pub fn realtime_ns() -> u64 {
+    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap();
+    d.as_nanos() as u64
 }
 
 /// True when a HighCmd asks for no motion.
