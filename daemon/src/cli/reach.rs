@@ -35,6 +35,5 @@ pub fn run(args: &ReachArgs) -> Result<(), CliError> {
     }
     let inputs = ReachInputs::from_limits(&exp.control.limits, exp.ts(), exp.control.path.speed_mps, d_s0);
     let units = if args.paper_units { Units::Paper } else { Units::Consistent };
-    print!("{}", reach(&inputs, units));
-    Ok(())
+    super::output::emit(&reach(&inputs, units).to_string()).map_err(|e| CliError::Runtime(e.into()))
 }

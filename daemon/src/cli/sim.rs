@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::output::{RunJson, TrialsJson, run_table, summary_table, write_csv};
+use super::output::{RunJson, TrialsJson, emit, run_table, summary_table, write_csv};
 use super::{CliError, load_config};
 use crate::analysis::summary::Summary;
 use crate::config::ControllerKind;
