@@ -6,8 +6,8 @@
 //! (HighCmd byte 124, HighState bytes 1080..1082).
 //!
 //! Feeding a 32-bit word into a 32-bit MSB-first CRC equals XOR-ing it into the register and shifting
-//! 32 zero bits, which is linear in the register: four 256-entry tables (slice-by-4) do one word per
-//! step, fast enough for 1 kHz HighState decoding with a lot of margin.
+//! 32 zero bits, which is linear in the register, so 256-entry tables do a word per step; eight
+//! tables (slice-by-8) do two independent words per step.
 
 /// The CRC polynomial (CRC-32/MPEG-2's, non-reflected).
 pub const POLY: u32 = 0x04C1_1DB7;
@@ -38,13 +38,16 @@ const fn shift32(mut crc: u32) -> u32 {
     crc
 }
 
-const fn make_tables() -> [[u32; 256]; 4] {
-    let mut t = [[0u32; 256]; 4];
+/// `T[k][b]` = register after shifting 32 zero bits through `b << 8k`; `T[4 + k][b]` = the same
+/// after 64 zero bits (for the first word of a pair, slice-by-8).
+const fn make_tables() -> [[u32; 256]; 8] {
+    let mut t = [[0u32; 256]; 8];
     let mut b = 0;
     while b < 256 {
         let mut k = 0;
         while k < 4 {
             t[k][b] = shift32((b as u32) << (8 * k));
+            t[4 + k][b] = shift32(t[k][b]);
             k += 1;
         }
         b += 1;
@@ -52,20 +55,32 @@ const fn make_tables() -> [[u32; 256]; 4] {
     t
 }
 
-/// `TABLES[k][b]` = register after shifting 32 zero bits through `b << 8k`.
-static TABLES: [[u32; 256]; 4] = make_tables();
+static TABLES: [[u32; 256]; 8] = make_tables();
+
+#[inline(always)]
+fn spread(x: u32, base: usize) -> u32 {
+    TABLES[base + 3][(x >> 24) as usize]
+        ^ TABLES[base + 2][((x >> 16) & 0xFF) as usize]
+        ^ TABLES[base + 1][((x >> 8) & 0xFF) as usize]
+        ^ TABLES[base][(x & 0xFF) as usize]
+}
 
 /// `crc32(p, nwords)` of the SDK: `nwords` little-endian words from the start of `data`. Words past the
 /// end of `data` are not read (the result is then that of the whole words present).
 pub fn sdk_crc32(data: &[u8], nwords: usize) -> u32 {
     let nwords = nwords.min(data.len() / 4);
+    let data = &data[..nwords * 4];
     let mut crc = 0xFFFF_FFFFu32;
-    for w in data[..nwords * 4].chunks_exact(4) {
-        let x = crc ^ u32::from_le_bytes([w[0], w[1], w[2], w[3]]);
-        crc = TABLES[3][(x >> 24) as usize]
-            ^ TABLES[2][((x >> 16) & 0xFF) as usize]
-            ^ TABLES[1][((x >> 8) & 0xFF) as usize]
-            ^ TABLES[0][(x & 0xFF) as usize];
+    let mut pairs = data.chunks_exact(8);
+    for p in &mut pairs {
+        let w0 = u32::from_le_bytes([p[0], p[1], p[2], p[3]]);
+        let w1 = u32::from_le_bytes([p[4], p[5], p[6], p[7]]);
+        // shift32(shift32(crc ^ w0) ^ w1) = shift64(crc ^ w0) ^ shift32(w1), by linearity.
+        crc = spread(crc ^ w0, 4) ^ spread(w1, 0);
+    }
+    let rest = pairs.remainder();
+    if rest.len() == 4 {
+        crc = spread(crc ^ u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]), 0);
     }
     crc
 }
