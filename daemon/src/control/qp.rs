@@ -8,9 +8,10 @@
 //!   `[lo_i, hi_i]`, whatever the (positive) diagonal weights are.
 //! - [`QpSolver::Clarabel`] for any symmetric positive-definite `W`, where the axes couple and
 //!   the clamp is no longer optimal. The solver object is built once; each step only updates
-//!   the linear term and the bounds. Its interior-point answer is then polished on the active
-//!   set it identifies (an exact 4x4 solve), which makes it agree with the clamp to round-off
-//!   for diagonal `W`; if the polish fails its optimality check the interior-point answer stays.
+//!   the linear term and the bounds. Its interior-point answer is then polished by a few exact
+//!   active-set steps (4x4 solves) checked against the KKT conditions, which makes it agree with
+//!   the clamp to round-off for diagonal `W`; if the polish fails its check the interior-point
+//!   answer stays.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -157,46 +158,91 @@ impl ClarabelQp {
         }
         self.solver.solve();
         let sol = &self.solver.solution;
-        let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+        let converged = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved);
         let iterations = sol.iterations;
-        if !ok || sol.x.len() != 4 || sol.x.iter().any(|v| !v.is_finite()) {
-            return QpSolution { u: bounds.clamp(b), iterations, solved: false };
+        let finite = sol.x.len() == 4 && sol.x.iter().all(|v| v.is_finite());
+        // The polish certifies optimality by the KKT conditions, so its answer is trusted even when
+        // Clarabel stopped early (it can on nearly degenerate bounds, e.g. an interval of 1e-8).
+        let start = if finite {
+            bounds.clamp(&Control::new(sol.x[0], sol.x[1], sol.x[2], sol.x[3]))
+        } else {
+            bounds.clamp(b)
+        };
+        if let Some(u) = polish(&self.w, b, bounds, &start) {
+            return QpSolution { u, iterations, solved: true };
         }
-        let u_ipm = bounds.clamp(&Control::new(sol.x[0], sol.x[1], sol.x[2], sol.x[3]));
-        let u = polish(&self.w, b, bounds, &u_ipm).unwrap_or(u_ipm);
-        QpSolution { u, iterations, solved: true }
+        if converged && finite {
+            return QpSolution { u: start, iterations, solved: true };
+        }
+        QpSolution { u: bounds.clamp(b), iterations, solved: false }
     }
 }
 
-/// Exact solve on the active set that `u0` suggests; `None` unless the result satisfies the KKT
-/// conditions (feasible, multipliers of the right sign).
+/// Exact solve of the QP starting from the active set that `u0` suggests, refined by a few primal
+/// active-set iterations (fix a free axis that leaves its interval, release a fixed one whose
+/// multiplier has the wrong sign). `None` unless the result satisfies the KKT conditions.
+///
+/// Why a loop and not one solve: the interior-point answer is only accurate to about
+/// `sqrt(tolerance / w)`, so on a degenerate problem (`b` on a bound, zero multiplier) or with a
+/// small `W` it can sit 1e-5 inside a bound it should touch, or just off one it should leave. An
+/// axis with `lo == hi` is always fixed and its multiplier may have either sign.
 fn polish(w: &Matrix4<f64>, b: &Control, bounds: &Bounds, u0: &Control) -> Option<Control> {
     const ACTIVE_TOL: f64 = 1e-6;
-    let mut m = *w;
-    let mut rhs = w * b;
-    let mut fixed = [0i8; 4]; // -1 at lower bound, +1 at upper, 0 free
+    const MAX_ITER: usize = 12;
+    // -1 at lower bound, +1 at upper, 0 free
+    let mut fixed = [0i8; 4];
     for i in 0..4 {
         let (at_lo, at_hi) =
             ((u0[i] - bounds.lo[i]).abs() < ACTIVE_TOL, (bounds.hi[i] - u0[i]).abs() < ACTIVE_TOL);
-        if at_lo || at_hi {
-            fixed[i] = if at_hi { 1 } else { -1 };
-            m.row_mut(i).fill(0.0);
-            m[(i, i)] = 1.0;
-            rhs[i] = if at_hi { bounds.hi[i] } else { bounds.lo[i] };
-        }
-    }
-    let u = m.lu().solve(&rhs)?;
-    let grad = w * (u - b); // half the cost gradient
-    for i in 0..4 {
-        let scale = 1e-9 * (1.0 + grad[i].abs().max(b[i].abs()));
-        let ok = match fixed[i] {
-            0 => u[i] >= bounds.lo[i] - 1e-12 && u[i] <= bounds.hi[i] + 1e-12,
-            1 => grad[i] <= scale,
-            _ => grad[i] >= -scale,
+        fixed[i] = match (at_lo, at_hi) {
+            (true, true) if bounds.lo[i] == bounds.hi[i] => 1,
+            // Interval narrower than the tolerance: start on the side the cost pulls towards.
+            (true, true) => {
+                if b[i] >= u0[i] {
+                    1
+                } else {
+                    -1
+                }
+            }
+            (false, true) => 1,
+            (true, false) => -1,
+            (false, false) => 0,
         };
-        if !ok || !u[i].is_finite() {
+    }
+    let wb = w * b;
+    for _ in 0..MAX_ITER {
+        let (mut m, mut rhs) = (*w, wb);
+        for i in 0..4 {
+            if fixed[i] != 0 {
+                m.row_mut(i).fill(0.0);
+                m[(i, i)] = 1.0;
+                rhs[i] = if fixed[i] > 0 { bounds.hi[i] } else { bounds.lo[i] };
+            }
+        }
+        let u = m.lu().solve(&rhs)?;
+        if u.iter().any(|v| !v.is_finite()) {
             return None;
         }
+        let grad = w * (u - b); // half the cost gradient
+        // The worst violation: of an interval by a free axis, or of a multiplier sign by a fixed one.
+        let mut worst: Option<(usize, f64)> = None;
+        for i in 0..4 {
+            let scale = 1e-9 * (1.0 + grad[i].abs().max(wb[i].abs()));
+            let excess = match fixed[i] {
+                0 => (bounds.lo[i] - 1e-12 - u[i]).max(u[i] - bounds.hi[i] - 1e-12),
+                _ if bounds.lo[i] == bounds.hi[i] => 0.0,
+                1 => grad[i] - scale,
+                _ => -grad[i] - scale,
+            };
+            if excess > 0.0 && worst.is_none_or(|(_, e)| excess > e) {
+                worst = Some((i, excess));
+            }
+        }
+        match worst {
+            None => return Some(bounds.clamp(&u)),
+            Some((i, _)) if fixed[i] != 0 => fixed[i] = 0,
+            Some((i, _)) => fixed[i] = if u[i] > bounds.hi[i] { 1 } else { -1 },
+        }
     }
-    Some(bounds.clamp(&u))
+    None
 }
