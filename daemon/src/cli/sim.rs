@@ -148,28 +148,25 @@ fn progress(n: usize) -> ProgressBar {
 
 fn print(args: &SimArgs, scenario: &str, trials: &[crate::sim::RunResult]) -> Result<(), CliError> {
     let json_err = |e: serde_json::Error| CliError::Runtime(e.into());
-    if trials.len() == 1 {
+    let text = if trials.len() == 1 {
         if args.json {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&RunJson::new(&trials[0], scenario, 0)).map_err(json_err)?
-            );
+            serde_json::to_string_pretty(&RunJson::new(&trials[0], scenario, 0)).map_err(json_err)? + "\n"
         } else {
-            print!("{}", run_table(&trials[0], scenario));
+            run_table(&trials[0], scenario)
         }
-        return Ok(());
-    }
-    let summary = Summary::of(trials.iter().map(|t| &t.metrics));
-    if args.json {
-        let doc = TrialsJson {
-            trials: trials.iter().enumerate().map(|(i, t)| RunJson::new(t, scenario, i)).collect(),
-            summary,
-        };
-        println!("{}", serde_json::to_string_pretty(&doc).map_err(json_err)?);
     } else {
-        print!("{}", summary_table(&summary, &trials[0].controller, scenario));
-    }
-    Ok(())
+        let summary = Summary::of(trials.iter().map(|t| &t.metrics));
+        if args.json {
+            let doc = TrialsJson {
+                trials: trials.iter().enumerate().map(|(i, t)| RunJson::new(t, scenario, i)).collect(),
+                summary,
+            };
+            serde_json::to_string_pretty(&doc).map_err(json_err)? + "\n"
+        } else {
+            summary_table(&summary, &trials[0].controller, scenario)
+        }
+    };
+    emit(&text).map_err(|e| CliError::Runtime(e.into()))
 }
 
 fn plot(dir: &std::path::Path, trials: &[crate::sim::RunResult], exp: &Experiment) -> Result<(), CliError> {
