@@ -176,6 +176,21 @@ pub fn ypr_deg_of_quat_xyzw(q: [f64; 4]) -> [f64; 3] {
     [y.to_degrees(), p.to_degrees(), r.to_degrees()]
 }
 
+/// Scalar-last quaternion (x, y, z, w) of yaw, pitch, roll in degrees (NED/FRD, 3-2-1), with w >= 0.
+pub fn quat_xyzw_of_ypr_deg(ypr_deg: [f64; 3]) -> [f64; 4] {
+    let [y, p, r] = ypr_deg.map(|d| d.to_radians() / 2.0);
+    let (sy, cy) = y.sin_cos();
+    let (sp, cp) = p.sin_cos();
+    let (sr, cr) = r.sin_cos();
+    let q = [
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    ];
+    if q[3] < 0.0 { q.map(|v| -v) } else { q }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -264,6 +279,16 @@ mod tests {
                 assert!(close(a.pitch_flu, p, 1e-9) && close(a.roll_flu, r, 1e-9));
                 let v = m.body_vector(m.sensor_vector([0.1, -0.2, 0.7]));
                 assert!(close(v[0], 0.1, 1e-12) && close(v[1], -0.2, 1e-12) && close(v[2], 0.7, 1e-12));
+            }
+        }
+    }
+
+    #[test]
+    fn quaternion_of_euler_round_trips() {
+        for ypr in [[30.0, 0.0, 0.0], [-120.0, 5.0, -7.0], [179.0, -30.0, 60.0]] {
+            let back = ypr_deg_of_quat_xyzw(quat_xyzw_of_ypr_deg(ypr));
+            for k in 0..3 {
+                assert!(close(back[k], ypr[k], 1e-9), "{ypr:?} -> {back:?}");
             }
         }
     }

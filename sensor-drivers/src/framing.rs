@@ -149,14 +149,15 @@ impl RxBuffer {
     }
 
     /// Appends one read's bytes, received at monotonic time `t_ns`. Returns the bytes dropped to
-    /// keep the bound (a framer that returns `NeedMore` never needs more than `cap`).
+    /// keep the bound: a leftover longer than `cap` cannot be the start of a valid frame (the
+    /// framers bound their frames below it), so it is discarded as garbage.
     pub fn push(&mut self, bytes: &[u8], t_ns: u64) -> usize {
         self.compact();
         let mut dropped = 0;
-        if self.buf.len() + bytes.len() > self.cap * 2 {
-            // Only reachable when the framer is fed larger chunks than it can hold: keep the tail.
+        if self.buf.len() > self.cap {
             dropped = self.buf.len();
             self.buf.clear();
+            self.boundary = 0;
         }
         self.boundary = self.buf.len();
         self.buf.extend_from_slice(bytes);
@@ -207,6 +208,16 @@ impl RxBuffer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn large_reads_keep_the_partial_frame_before_them() {
+        let mut b = RxBuffer::new(16);
+        b.push(b"0123456789", 1);
+        b.consume(8);
+        b.push(&[b'x'; 100], 2);
+        assert_eq!(&b.data()[..3], b"89x");
+        assert_eq!(b.stamp(0), 1);
+    }
 
     #[test]
     fn stamps_follow_the_read_that_carried_the_first_byte() {

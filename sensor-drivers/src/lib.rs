@@ -6,12 +6,18 @@
 
 #![warn(missing_docs)]
 
+pub mod cli;
 pub mod config;
+pub mod driver;
+pub mod fake;
 pub mod frames;
 pub mod framing;
 pub mod geodesy;
 pub mod gps;
 pub mod imu;
+pub mod json;
 pub mod nmea;
+pub mod pty;
 pub mod ratelog;
+pub mod serial;
 pub mod vectornav;

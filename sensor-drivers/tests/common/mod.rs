@@ -1,0 +1,104 @@
+//! Shared helpers of the process-level tests: a temp dir with a config file and a unique
+//! iceoryx2 prefix, spawned binaries killed on drop, and polling with deadlines.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A test's processes and files. Children are killed and reaped on drop, even on panic.
+pub struct Stack {
+    pub dir: tempfile::TempDir,
+    pub config: PathBuf,
+    pub prefix: String,
+    children: Vec<(String, Child)>,
+}
+
+impl Stack {
+    /// A temp dir with `config.toml` = `[ipc] prefix = "t_sens_<name>_<pid>"` + `extra`, where
+    /// `@DIR@` in `extra` is replaced by the temp dir.
+    pub fn new(name: &str, extra: &str) -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        let prefix = format!("t_sens_{name}_{}", std::process::id());
+        let text = format!(
+            "[ipc]\nprefix = \"{prefix}\"\n{}",
+            extra.replace("@DIR@", &dir.path().display().to_string())
+        );
+        let config = dir.path().join("config.toml");
+        std::fs::write(&config, text).unwrap();
+        Self { dir, config, prefix, children: vec![] }
+    }
+
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// Spawns `exe --config <config> args...`, stderr to `<name>.log` in the temp dir.
+    pub fn spawn(&mut self, name: &str, exe: &str, args: &[&str]) {
+        let log = std::fs::File::create(self.path(&format!("{name}.log"))).unwrap();
+        let child = Command::new(exe)
+            .arg("--config")
+            .arg(&self.config)
+            .args(args)
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning {exe}: {e}"));
+        self.children.push((name.to_string(), child));
+    }
+
+    /// Panics (with the logs) if a child exited.
+    pub fn assert_alive(&mut self) {
+        for (name, c) in &mut self.children {
+            if let Some(status) = c.try_wait().unwrap() {
+                panic!(
+                    "{name} exited with {status}; log:\n{}",
+                    read_log(&self.dir.path().join(format!("{name}.log")))
+                );
+            }
+        }
+    }
+
+    /// All logs, for failure messages.
+    pub fn logs(&self) -> String {
+        self.children
+            .iter()
+            .map(|(n, _)| format!("--- {n}\n{}", read_log(&self.dir.path().join(format!("{n}.log")))))
+            .collect()
+    }
+}
+
+fn read_log(p: &Path) -> String {
+    let s = std::fs::read_to_string(p).unwrap_or_default();
+    let lines: Vec<&str> = s.lines().collect();
+    lines[lines.len().saturating_sub(40)..].join("\n")
+}
+
+impl Drop for Stack {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Polls `f` until it returns true or `timeout` passes; returns whether it succeeded.
+pub fn poll_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    f()
+}
+
+/// Wrapped angle difference.
+pub fn ang_diff(a: f64, b: f64) -> f64 {
+    obqac_sensors::frames::wrap_pi(a - b)
+}
