@@ -225,3 +225,37 @@ fn a_non_developer_robot_obeys_only_the_level_flag_and_crc_forms_the_sdk_accepts
         assert_eq!(moved, obeys, "{name}");
     }
 }
+
+#[test]
+fn the_fake_robot_delays_and_loses_replies_as_configured() {
+    let stack = Stack::new("loss_delay", "[fake_go1]\nloss_rate = 0.3\nreply_delay_s = 0.2\nseed = 3\n");
+    let fake = stack.fake_go1(&[]);
+    let robot = fake.addr.to_string();
+    let _bridge = stack.bridge(&["--robot", &robot, "--bind", "127.0.0.1:0"]);
+    let node = create_node(&stack.ipc, "test_loss_delay").unwrap();
+    let states = TopicSubscriber::new(&node, ROBOT_STATE).unwrap();
+    // Both times are upper/lower bounds in the safe direction: "seen sending" is after the first
+    // send, the first reply's receive stamp is exact.
+    wait_for(Duration::from_secs(3), || states.latest().unwrap().filter(|s| s.packets_sent > 0)).unwrap();
+    let seen_sending = mono_ns();
+    let first_rx =
+        wait_for(Duration::from_secs(3), || states.latest().unwrap().filter(|s| s.packets_received > 0))
+            .expect("no reply at all");
+    let gap = (first_rx.t_rx_ns as f64 - seen_sending as f64) * 1e-9;
+    assert!(
+        (0.15..0.5).contains(&gap),
+        "first reply {gap:.3} s after the bridge was seen sending, delay 0.2 s"
+    );
+    let later =
+        wait_for(Duration::from_secs(5), || states.latest().unwrap().filter(|s| s.packets_received >= 400))
+            .expect("too few replies");
+    // replies are produced at the send rate once connected; 30 % are lost, the rest arrive 0.2 s late
+    let expected = (later.packets_sent as f64 - 100.0) * 0.7;
+    let ratio = later.packets_received as f64 / expected;
+    assert!(
+        (0.8..1.2).contains(&ratio),
+        "received {} of {} sent",
+        later.packets_received,
+        later.packets_sent
+    );
+}
