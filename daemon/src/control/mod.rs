@@ -3,6 +3,8 @@
 
 pub mod factory;
 pub mod limits;
+pub mod lqr;
+pub mod mpc;
 pub mod obqac;
 pub mod qp;
 
