@@ -170,6 +170,17 @@ fn print(args: &SimArgs, scenario: &str, trials: &[crate::sim::RunResult]) -> Re
 }
 
 fn plot(dir: &std::path::Path, trials: &[crate::sim::RunResult], exp: &Experiment) -> Result<(), CliError> {
-    let _ = (dir, trials, exp);
-    Err(CliError::Runtime(anyhow::anyhow!("--plot is not available yet")))
+    use crate::analysis::plots::{plot_run, plot_trials};
+    let fail = |e: crate::analysis::plots::PlotError| {
+        CliError::Runtime(anyhow::anyhow!("writing figures into {}: {e}", dir.display()))
+    };
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::Runtime(anyhow::anyhow!("creating {}: {e}", dir.display())))?;
+    let setup = exp.run_setup();
+    let mut files = plot_run(dir, &trials[0], &exp.reference, &setup.limits, setup.ts).map_err(fail)?;
+    if trials.len() > 1 {
+        files.extend(plot_trials(dir, trials).map_err(fail)?);
+    }
+    tracing::info!(count = files.len(), dir = %dir.display(), "figures written");
+    Ok(())
 }
