@@ -2,7 +2,7 @@
 //! `[obqac]` (and the baselines' sections, in their modules), with their validation.
 
 use nalgebra::Matrix4;
-use obqac_ipc::config::{ConfigError, ConfigFile, Validate, check_positive, check_range};
+use obqac_ipc::config::{ConfigError, ConfigFile, Validate, check_int, check_positive, check_range};
 use serde::{Deserialize, Serialize};
 
 use crate::control::obqac::SolverChoice;
@@ -36,25 +36,151 @@ impl ControllerKind {
     }
 }
 
-/// `[controller]`: which controller, at which period.
+/// Where the daemon's pose comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseSource {
+    /// x, y from the GPS antenna corrected by the lever arm; theta from the IMU.
+    #[default]
+    GnssImu,
+    /// The Go1's own odometry and IMU from `RobotState` (indoors, no GPS).
+    Odometry,
+}
+
+/// Where the daemon's z comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ZSource {
+    /// The robot's reported body height.
+    #[default]
+    Robot,
+    /// `controller.z_constant_m`.
+    Constant,
+}
+
+/// `[controller]`: which controller, at which period, and how the daemon runs it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
     /// Controller kind.
     pub kind: ControllerKind,
-    /// Sampling period `Ts`, s.
+    /// Sampling period `Ts`, s. Restart-only.
     pub period_s: f64,
+    /// CPU core the loop thread is pinned to (none: not pinned). Restart-only.
+    pub core: Option<usize>,
+    /// SCHED_FIFO priority of the loop thread, 1..=99 (0: stay SCHED_OTHER). Restart-only.
+    pub priority: i32,
+    /// Compute budget per cycle, s (default `period_s / 2`).
+    pub budget_s: Option<f64>,
+    /// A cycle waking up later than this publishes hold, s.
+    pub max_lateness_s: f64,
+    /// Consecutive deadline misses that latch a fault.
+    pub overrun_burst: u32,
+    /// Pose source.
+    pub pose_source: PoseSource,
+    /// Freshness limit of the GNSS fix, s.
+    pub gnss_max_age_s: f64,
+    /// Freshness limit of the IMU sample, s.
+    pub imu_max_age_s: f64,
+    /// Freshness limit of the robot state, s.
+    pub robot_max_age_s: f64,
+    /// Require a fresh robot state with a live link also with `pose_source = "gnss_imu"`.
+    pub require_robot_state: bool,
+    /// Lowest accepted GGA quality, ranked 0 none < 1 GPS < 2 DGPS < 5 RTK float < 4 RTK fixed.
+    pub min_gnss_quality: u8,
+    /// Source of z.
+    pub z_source: ZSource,
+    /// z for `z_source = "constant"` (and when the robot state has none), m.
+    pub z_constant_m: f64,
+    /// Inputs must be healthy this long before a resume (or an auto resume), s.
+    pub healthy_before_resume_s: f64,
+    /// Leave a hold by itself once the inputs are healthy long enough (never after an operator pause).
+    pub auto_resume: bool,
+    /// A command is valid this long after it was computed, s (default `2 * period_s`).
+    pub command_valid_for_s: Option<f64>,
+    /// Debug: busy-wait this long inside every controller step (overrun injection), s.
+    pub debug_extra_compute_s: f64,
 }
 
 impl Default for ControllerConfig {
     fn default() -> Self {
-        Self { kind: ControllerKind::Obqac, period_s: 0.05 }
+        Self {
+            kind: ControllerKind::Obqac,
+            period_s: 0.05,
+            core: None,
+            priority: 80,
+            budget_s: None,
+            max_lateness_s: 0.01,
+            overrun_burst: 3,
+            pose_source: PoseSource::GnssImu,
+            gnss_max_age_s: 0.3,
+            imu_max_age_s: 0.1,
+            robot_max_age_s: 0.2,
+            require_robot_state: true,
+            min_gnss_quality: 4,
+            z_source: ZSource::Robot,
+            z_constant_m: 0.29,
+            healthy_before_resume_s: 0.5,
+            auto_resume: false,
+            command_valid_for_s: None,
+            debug_extra_compute_s: 0.0,
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The compute budget, s.
+    pub fn budget(&self) -> f64 {
+        self.budget_s.unwrap_or(self.period_s / 2.0)
+    }
+
+    /// How long a command stays valid, s.
+    pub fn command_valid_for(&self) -> f64 {
+        self.command_valid_for_s.unwrap_or(2.0 * self.period_s)
+    }
+}
+
+/// Rank of a GGA quality code for the quality gate: 0 none, 1 GPS, 2 DGPS / PPS, 3 RTK float,
+/// 4 RTK fixed; dead reckoning, manual and simulator fixes rank 0.
+pub fn gnss_quality_rank(quality: u8) -> u8 {
+    match quality {
+        1 => 1,
+        2 | 3 => 2,
+        5 => 3,
+        4 => 4,
+        _ => 0,
     }
 }
 
 impl Validate for ControllerConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        check_range("controller.period_s", self.period_s, 0.001, 1.0)
+        check_range("controller.period_s", self.period_s, 0.001, 1.0)?;
+        if let Some(core) = self.core {
+            check_int("controller.core", core as i64, 0, 1023)?;
+        }
+        check_int("controller.priority", self.priority as i64, 0, 99)?;
+        if let Some(b) = self.budget_s {
+            check_positive("controller.budget_s", b, self.period_s)?;
+        }
+        check_range("controller.max_lateness_s", self.max_lateness_s, 0.0, self.period_s)?;
+        check_int("controller.overrun_burst", self.overrun_burst as i64, 1, 1000)?;
+        check_positive("controller.gnss_max_age_s", self.gnss_max_age_s, 10.0)?;
+        check_positive("controller.imu_max_age_s", self.imu_max_age_s, 10.0)?;
+        check_positive("controller.robot_max_age_s", self.robot_max_age_s, 10.0)?;
+        if ![1, 2, 3, 4, 5].contains(&self.min_gnss_quality) {
+            return Err(ConfigError::invalid(
+                "controller.min_gnss_quality",
+                self.min_gnss_quality,
+                "must be a GGA quality code 1 (GPS), 2 (DGPS), 3 (PPS), 5 (RTK float) or 4 (RTK fixed)",
+            ));
+        }
+        check_range("controller.z_constant_m", self.z_constant_m, 0.0, 1.0)?;
+        check_range("controller.healthy_before_resume_s", self.healthy_before_resume_s, 0.0, 60.0)?;
+        if let Some(v) = self.command_valid_for_s {
+            check_positive("controller.command_valid_for_s", v, 1.0)?;
+        }
+        check_range("controller.debug_extra_compute_s", self.debug_extra_compute_s, 0.0, 1.0)?;
+        Ok(())
     }
 }
 
@@ -78,9 +204,9 @@ impl Default for LimitsConfig {
 impl Validate for LimitsConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         const AXES: [&str; 4] = ["omega_z", "v_x", "v_y", "v_z"];
-        for i in 0..4 {
-            check_positive(&format!("limits.velocity_max[{i}] ({})", AXES[i]), self.velocity_max[i], 10.0)?;
-            check_positive(&format!("limits.accel_max[{i}] ({})", AXES[i]), self.accel_max[i], 100.0)?;
+        for (i, axis) in AXES.iter().enumerate() {
+            check_positive(&format!("limits.velocity_max[{i}] ({axis})"), self.velocity_max[i], 10.0)?;
+            check_positive(&format!("limits.accel_max[{i}] ({axis})"), self.accel_max[i], 100.0)?;
         }
         Ok(())
     }

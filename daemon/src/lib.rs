@@ -7,4 +7,5 @@ pub mod config;
 pub mod control;
 pub mod model;
 pub mod path;
+pub mod rt;
 pub mod sim;

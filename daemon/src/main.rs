@@ -24,6 +24,8 @@ enum Command {
     Reach(cli::reach::ReachArgs),
     /// Run several controllers on the same random starts and print the paper's comparison.
     Compare(cli::compare::CompareArgs),
+    /// Operator commands to the running obqac-controller of a configuration.
+    Ctl(cli::ctl::CtlArgs),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +40,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => cli::sim::run(a),
         Command::Reach(a) => cli::reach::run(a),
         Command::Compare(a) => cli::compare::run(a).map_err(CliError::Runtime),
+        Command::Ctl(a) => cli::ctl::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

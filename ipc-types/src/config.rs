@@ -143,6 +143,13 @@ impl ConfigFile {
         }
     }
 
+    /// Removes one key, if present.
+    pub fn remove(&mut self, section: &str, key: &str) {
+        if let Some(toml::Value::Table(t)) = self.table.get_mut(section) {
+            t.remove(key);
+        }
+    }
+
     /// The raw value of `section.key`, if present.
     pub fn get(&self, section: &str, key: &str) -> Option<&toml::Value> {
         self.table.get(section)?.get(key)

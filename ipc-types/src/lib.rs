@@ -10,7 +10,9 @@ pub mod services;
 
 pub use config::{ConfigError, ConfigFile, IpcConfig, Validate};
 pub use samples::*;
-pub use services::{IpcError, Topic, TopicPublisher, TopicSubscriber, create_node};
+pub use services::{
+    CtlClient, CtlError, CtlServer, IpcError, Topic, TopicPublisher, TopicSubscriber, create_node,
+};
 
 /// `CLOCK_MONOTONIC` in nanoseconds: the time base of every sample's `*_ns` field.
 pub fn mono_ns() -> u64 {

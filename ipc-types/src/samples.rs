@@ -374,6 +374,169 @@ impl ControllerStatus {
     pub const HOLD_DEADLINE: u32 = 1 << 6;
 }
 
+impl ControllerStatus {
+    /// A reload changed the path or controller while tracking.
+    pub const HOLD_RELOAD: u32 = 1 << 7;
+    /// The daemon is shutting down (SIGTERM/SIGINT).
+    pub const HOLD_SHUTDOWN: u32 = 1 << 8;
+
+    /// Names of the hold-cause bits, in bit order (for status output and logs).
+    pub const HOLD_CAUSE_NAMES: [(u32, &'static str); 9] = [
+        (Self::HOLD_POSE_STALE, "pose_stale"),
+        (Self::HOLD_GNSS_QUALITY, "gnss_quality"),
+        (Self::HOLD_ROBOT_LINK, "robot_link"),
+        (Self::HOLD_OVERRUN, "overrun_burst"),
+        (Self::HOLD_OPERATOR, "operator"),
+        (Self::HOLD_IMU, "imu"),
+        (Self::HOLD_DEADLINE, "deadline"),
+        (Self::HOLD_RELOAD, "reload"),
+        (Self::HOLD_SHUTDOWN, "shutdown"),
+    ];
+}
+
+/// An operator command to `obqac-controller` (request of the `controller/ctl` service).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum CtlCommand {
+    /// Report the status; changes nothing.
+    #[default]
+    Status = 0,
+    /// Start tracking from idle.
+    Start = 1,
+    /// Stop: back to idle (hold) from any state; clears a latched fault.
+    Stop = 2,
+    /// Pause tracking: hold until a resume.
+    Pause = 3,
+    /// Resume tracking after a hold (needs healthy inputs for `controller.healthy_before_resume_s`).
+    Resume = 4,
+    /// Re-read the configuration file (like SIGHUP).
+    Reload = 5,
+}
+
+impl CtlCommand {
+    /// Decodes the byte form (unknown bytes are `None`).
+    pub fn from_u8(b: u8) -> Option<Self> {
+        Some(match b {
+            0 => Self::Status,
+            1 => Self::Start,
+            2 => Self::Stop,
+            3 => Self::Pause,
+            4 => Self::Resume,
+            5 => Self::Reload,
+            _ => return None,
+        })
+    }
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Status => "status",
+            Self::Start => "start",
+            Self::Stop => "stop",
+            Self::Pause => "pause",
+            Self::Resume => "resume",
+            Self::Reload => "reload",
+        }
+    }
+}
+
+/// Request of the `controller/ctl` request-response service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::CtlRequest")]
+pub struct CtlRequest {
+    /// Chosen by the client, echoed in the reply.
+    pub seq: u64,
+    /// [`CtlCommand`] as a byte.
+    pub command: u8,
+    /// Padding, always zero.
+    pub _pad: [u8; 7],
+}
+
+/// The outcome of an operator command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum CtlOutcome {
+    /// Done (or, for `reload`, handed to the daemon's reload thread).
+    #[default]
+    Accepted = 0,
+    /// The command is not allowed in the current state.
+    WrongState = 1,
+    /// The inputs are unhealthy (see the hold causes and input ages).
+    InputsUnhealthy = 2,
+    /// The inputs have not been healthy for `controller.healthy_before_resume_s` yet.
+    NotHealthyLongEnough = 3,
+    /// The request's command byte is unknown.
+    UnknownCommand = 4,
+    /// The daemon is shutting down.
+    ShuttingDown = 5,
+}
+
+impl CtlOutcome {
+    /// Decodes the byte form.
+    pub fn from_u8(b: u8) -> Self {
+        match b {
+            0 => Self::Accepted,
+            1 => Self::WrongState,
+            2 => Self::InputsUnhealthy,
+            3 => Self::NotHealthyLongEnough,
+            5 => Self::ShuttingDown,
+            _ => Self::UnknownCommand,
+        }
+    }
+
+    /// A sentence for the operator.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Accepted => "accepted",
+            Self::WrongState => "rejected: not allowed in the current state",
+            Self::InputsUnhealthy => "rejected: inputs are unhealthy (see hold causes and input ages)",
+            Self::NotHealthyLongEnough => {
+                "rejected: inputs have not been healthy for controller.healthy_before_resume_s yet"
+            }
+            Self::UnknownCommand => "rejected: unknown command",
+            Self::ShuttingDown => "rejected: the daemon is shutting down",
+        }
+    }
+}
+
+/// Reply of the `controller/ctl` service: the outcome plus a snapshot of the daemon.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::CtlReply")]
+pub struct CtlReply {
+    /// The request's `seq`.
+    pub seq: u64,
+    /// The status of the last completed cycle.
+    pub status: ControllerStatus,
+    /// Configuration generation in use (1 = the file read at start-up, +1 per applied reload).
+    pub config_generation: u64,
+    /// Reload requests the daemon has processed (applied or rejected).
+    pub reloads_processed: u64,
+    /// Reload requests rejected because the new file was invalid.
+    pub reload_failures: u64,
+    /// Telemetry records dropped because the recorder thread fell behind.
+    pub telemetry_drops: u64,
+    /// Wake-up lateness since start: 99th percentile and maximum, ns.
+    pub lateness_p99_ns: u64,
+    /// Maximum wake-up lateness since start, ns.
+    pub lateness_max_ns: u64,
+    /// Compute time since start: 99th percentile, ns.
+    pub compute_p99_ns: u64,
+    /// Maximum compute time since start, ns.
+    pub compute_max_ns: u64,
+    /// How long the inputs have been continuously healthy, ns (0 when unhealthy now).
+    pub healthy_for_ns: u64,
+    /// Process id of the daemon.
+    pub pid: u32,
+    /// [`CtlOutcome`] as a byte.
+    pub outcome: u8,
+    /// The request's command byte.
+    pub command: u8,
+    /// Padding, always zero.
+    pub _pad: [u8; 2],
+}
+
 /// Ground-truth pose of the simulated robot (fake Go1 only), for simulated sensors and tests.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]

@@ -17,7 +17,8 @@ use iceoryx2::prelude::*;
 
 use crate::config::IpcConfig;
 use crate::samples::{
-    ControllerStatus, DriverStatus, GnssFix, GroundTruth, ImuSample, RobotState, VelocityCommand,
+    ControllerStatus, CtlReply, CtlRequest, DriverStatus, GnssFix, GroundTruth, ImuSample, RobotState,
+    VelocityCommand,
 };
 
 /// Version of the sample layouts; it is part of every service name, so processes of different
@@ -283,5 +284,143 @@ impl<P: Debug + ZeroCopySend + Copy + 'static> TopicSubscriber<P> {
     /// The listener, for attaching to a WaitSet.
     pub fn listener(&self) -> &Listener<Svc> {
         &self.listener
+    }
+}
+
+/// Name (without the protocol version) of the operator command service of `obqac-controller`.
+pub const CONTROLLER_CTL: &str = "controller/ctl";
+
+/// QoS of the operator command service: one server (a second daemon in the same prefix cannot
+/// create it, so two controllers never run in one stack), a few operator clients.
+const CTL_MAX_SERVERS: usize = 1;
+const CTL_MAX_CLIENTS: usize = 4;
+const CTL_ACTIVE_REQUESTS_PER_CLIENT: usize = 2;
+
+/// Full service name of [`CONTROLLER_CTL`].
+pub fn ctl_service_name() -> String {
+    format!("obqac/v{PROTOCOL_VERSION}/{CONTROLLER_CTL}")
+}
+
+type CtlFactory =
+    iceoryx2::service::port_factory::request_response::PortFactory<Svc, CtlRequest, (), CtlReply, ()>;
+
+fn open_ctl(node: &Node<Svc>) -> Result<CtlFactory, IpcError> {
+    let full = ctl_service_name();
+    let svc_err = |reason: String| IpcError::Service { name: full.clone(), reason };
+    let name: ServiceName = full.as_str().try_into().map_err(|e| svc_err(format!("{e:?}")))?;
+    node.service_builder(&name)
+        .request_response::<CtlRequest, CtlReply>()
+        .max_servers(CTL_MAX_SERVERS)
+        .max_clients(CTL_MAX_CLIENTS)
+        .max_nodes(CTL_MAX_SERVERS + CTL_MAX_CLIENTS + 2)
+        .max_active_requests_per_client(CTL_ACTIVE_REQUESTS_PER_CLIENT)
+        .max_response_buffer_size(2)
+        .max_loaned_requests(1)
+        .enable_safe_overflow_for_requests(true)
+        .enable_safe_overflow_for_responses(true)
+        .open_or_create()
+        .map_err(|e| svc_err(format!("{e:?}")))
+}
+
+/// The daemon's side of the operator command service. Polled once per control cycle.
+pub struct CtlServer {
+    server: iceoryx2::port::server::Server<Svc, CtlRequest, (), CtlReply, ()>,
+}
+
+impl CtlServer {
+    /// Creates the server; fails when another daemon already serves this prefix.
+    pub fn new(node: &Node<Svc>) -> Result<Self, IpcError> {
+        let factory = open_ctl(node)?;
+        let server = factory.server_builder().create().map_err(|e| IpcError::Port {
+            port: "server",
+            name: ctl_service_name(),
+            reason: format!("{e:?} (is another obqac-controller running with this ipc.prefix?)"),
+        })?;
+        Ok(Self { server })
+    }
+
+    /// Answers every pending request with `answer(request)`, without blocking. Returns the number
+    /// of requests served. Allocation-free on the success path.
+    pub fn serve(&self, mut answer: impl FnMut(&CtlRequest) -> CtlReply) -> Result<usize, IpcError> {
+        let mut n = 0;
+        loop {
+            let active = match self.server.receive() {
+                Ok(Some(a)) => a,
+                Ok(None) => return Ok(n),
+                Err(e) => {
+                    return Err(IpcError::Transfer { name: CONTROLLER_CTL, reason: format!("{e:?}") });
+                }
+            };
+            let reply = answer(active.payload());
+            // A client that went away is not the daemon's problem.
+            let _ = active.send_copy(reply);
+            n += 1;
+        }
+    }
+}
+
+/// What went wrong when asking the daemon.
+#[derive(Debug, thiserror::Error)]
+pub enum CtlError {
+    /// The service could not be opened.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// No daemon serves this prefix.
+    #[error("no obqac-controller is running with ipc.prefix `{0}`")]
+    NoDaemon(String),
+    /// The daemon did not answer in time.
+    #[error("obqac-controller did not answer within {0:?}")]
+    Timeout(Duration),
+}
+
+/// The operator's side of the command service (`obqac ctl`).
+pub struct CtlClient {
+    client: iceoryx2::port::client::Client<Svc, CtlRequest, (), CtlReply, ()>,
+    prefix: String,
+    seq: u64,
+}
+
+impl CtlClient {
+    /// Opens the service and creates a client.
+    pub fn new(node: &Node<Svc>, ipc_cfg: &IpcConfig) -> Result<Self, CtlError> {
+        let factory = open_ctl(node)?;
+        let client = factory.client_builder().create().map_err(|e| IpcError::Port {
+            port: "client",
+            name: ctl_service_name(),
+            reason: format!("{e:?}"),
+        })?;
+        let _ = client.update_connections();
+        Ok(Self { client, prefix: ipc_cfg.prefix.clone(), seq: u64::from(std::process::id()) << 32 })
+    }
+
+    /// Sends `command` and waits up to `timeout` for the reply.
+    pub fn call(
+        &mut self,
+        command: crate::samples::CtlCommand,
+        timeout: Duration,
+    ) -> Result<CtlReply, CtlError> {
+        self.seq += 1;
+        let request = CtlRequest { seq: self.seq, command: command as u8, _pad: [0; 7] };
+        let transfer = |e: String| CtlError::Ipc(IpcError::Transfer { name: CONTROLLER_CTL, reason: e });
+        let pending = self.client.send_copy(request).map_err(|e| transfer(format!("{e:?}")))?;
+        if pending.number_of_server_connections() == 0 {
+            return Err(CtlError::NoDaemon(self.prefix.clone()));
+        }
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            match pending.receive() {
+                Ok(Some(reply)) if reply.payload().seq == self.seq => return Ok(*reply.payload()),
+                Ok(Some(_)) => continue,
+                Ok(None) => {}
+                Err(e) => return Err(transfer(format!("{e:?}"))),
+            }
+            if !pending.is_connected() {
+                return Err(CtlError::NoDaemon(self.prefix.clone()));
+            }
+            if std::time::Instant::now() >= deadline {
+                return Err(CtlError::Timeout(timeout));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 }

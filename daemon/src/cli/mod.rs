@@ -1,6 +1,7 @@
 //! The `obqac` command-line tool: one module per subcommand.
 
 pub mod compare;
+pub mod ctl;
 pub mod output;
 pub mod reach;
 pub mod sim;
