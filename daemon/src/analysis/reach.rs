@@ -172,6 +172,16 @@ impl fmt::Display for ReachReport {
         for (name, n) in rows {
             writeln!(f, "  {name:<8} {n:>10.1} {:>10.2}", n * i.ts)?;
         }
+        if self.units == Units::Paper {
+            writeln!(
+                f,
+                "  printed in the paper: N_U = 178, N_Vr = 849, N_VM = 1152, N_t = -542, N_reach = 1637;"
+            )?;
+            writeln!(
+                f,
+                "  its N_t = -542 follows from no consistent reading of eq. 18 (see analysis::reach::Units)"
+            )?;
+        }
         Ok(())
     }
 }
@@ -237,7 +247,9 @@ mod tests {
         assert!(close(r.inputs.a_lin, 0.25 * 2f64.sqrt(), 1e-12));
         assert!(close(r.inputs.v_max, 1.25 * 2f64.sqrt(), 1e-12));
         let s = r.to_string();
-        for needle in ["N_U", "N_Vr", "N_VM", "N_t", "N_reach", "178.0", "849.0", "1152.0", "paper units"] {
+        for needle in
+            ["N_U", "N_Vr", "N_VM", "N_t", "N_reach", "178.0", "849.0", "1152.0", "paper units", "-542"]
+        {
             assert!(s.contains(needle), "{needle} missing in\n{s}");
         }
     }
