@@ -9,3 +9,4 @@ pub mod model;
 pub mod path;
 pub mod rt;
 pub mod sim;
+pub mod stack;
