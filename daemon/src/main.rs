@@ -26,6 +26,19 @@ enum Command {
     Compare(cli::compare::CompareArgs),
     /// Operator commands to the running obqac-controller of a configuration.
     Ctl(cli::ctl::CtlArgs),
+    /// Metrics, loop statistics and figures of an obqac-controller recording.
+    Report(cli::report::ReportArgs),
+    /// Re-run a controller on a recording (bit-identical with the recorded controller).
+    Replay(cli::replay::ReplayArgs),
+    /// Configuration file tools.
+    #[command(subcommand)]
+    Config(ConfigCommand),
+}
+
+#[derive(Subcommand, Debug)]
+enum ConfigCommand {
+    /// Validate every section of a configuration file.
+    Check(cli::config_check::ConfigCheckArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +54,9 @@ fn main() -> ExitCode {
         Command::Reach(a) => cli::reach::run(a),
         Command::Compare(a) => cli::compare::run(a).map_err(CliError::Runtime),
         Command::Ctl(a) => cli::ctl::run(a),
+        Command::Report(a) => cli::report::run(a),
+        Command::Replay(a) => cli::replay::run(a),
+        Command::Config(ConfigCommand::Check(a)) => cli::config_check::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

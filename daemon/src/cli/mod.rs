@@ -1,9 +1,12 @@
 //! The `obqac` command-line tool: one module per subcommand.
 
 pub mod compare;
+pub mod config_check;
 pub mod ctl;
 pub mod output;
 pub mod reach;
+pub mod replay;
+pub mod report;
 pub mod sim;
 
 use std::path::PathBuf;

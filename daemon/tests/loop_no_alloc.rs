@@ -1,0 +1,246 @@
+//! The loop body allocates nothing after start-up, counted by a global allocator that counts the
+//! allocator calls made on the loop's thread.
+//!
+//! Our part of the cycle (pose assembly, state machine, operator commands, anchored reference window,
+//! controller step, command/status/record, telemetry push, configuration switch) makes no allocator
+//! call at all. iceoryx2 0.10 itself allocates one small reference-counted loan state per published
+//! sample (`Publisher::loan_uninit` -> `ChunkMutSharedState::new`, freed on send): the full
+//! `RtLoop::run_cycle` therefore makes exactly one malloc/free pair per publish (command + status),
+//! which glibc serves from the thread's tcache without a lock. The second test pins that number, so
+//! any allocation added to the loop fails it.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::Arc;
+use std::time::Duration;
+
+use obqac::rt::prepared::Prepared;
+use obqac::rt::runtime::{Handover, Ports, RtLoop};
+use obqac::rt::sd_notify::SdNotify;
+use obqac::rt::telemetry::{self, Shared};
+use obqac_ipc::services::{ROBOT_STATE, VELOCITY_COMMAND};
+use obqac_ipc::{
+    ConfigFile, ControllerState, CtlClient, CtlCommand, IpcConfig, RobotState, TopicPublisher,
+    TopicSubscriber, create_node, mono_ns,
+};
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    let _ = COUNTING.try_with(|c| {
+        if c.get() {
+            let _ = COUNT.try_with(|n| n.set(n.get() + 1));
+        }
+    });
+}
+
+// SAFETY: forwards to the system allocator; counting touches only const thread-locals.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        note();
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(p, l, n) }
+    }
+    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(l) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn counted<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    COUNT.with(|n| n.set(0));
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, COUNT.with(|n| n.get()))
+}
+
+fn prepared(text: &str, generation: u64) -> Box<Prepared> {
+    let mut p = Prepared::from_file(&ConfigFile::parse(text, "t.toml").unwrap(), None).unwrap();
+    p.generation = generation;
+    Box::new(p)
+}
+
+#[test]
+fn the_full_loop_cycle_allocates_only_iceoryx2s_loan_state() {
+    let ipc = IpcConfig { prefix: format!("t_noalloc_{}", std::process::id()) };
+    let text = format!(
+        "[ipc]\nprefix = \"{}\"\n[controller]\npose_source = \"odometry\"\npriority = 0\n\
+         healthy_before_resume_s = 0.0\n[path]\nanchor = \"start_pose\"\n",
+        ipc.prefix
+    );
+    let shared = Arc::new(Shared::default());
+    let (tx, mut rx) = telemetry::channel(telemetry::QUEUE_CAPACITY);
+    let (mut to_loop, incoming) = rtrb::RingBuffer::new(2);
+    let (retired, mut from_loop) = rtrb::RingBuffer::new(4);
+    let ports = Ports::open(&ipc).unwrap();
+    let mut rt = RtLoop::new(
+        ports,
+        prepared(&text, 1),
+        tx,
+        Arc::clone(&shared),
+        Handover { incoming, retired },
+        SdNotify::disabled(),
+    );
+    let node = create_node(&ipc, "t_fake").unwrap();
+    let robot = TopicPublisher::new(&node, ROBOT_STATE).unwrap();
+    let commands = TopicSubscriber::new(&node, VELOCITY_COMMAND).unwrap();
+    let mut seq = 0;
+    let mut publish = |x: f64| {
+        seq += 1;
+        robot
+            .publish(RobotState {
+                t_rx_ns: mono_ns(),
+                seq,
+                odom_position: [x, 0.0, 0.0],
+                body_height: 0.3,
+                ..RobotState::default()
+            })
+            .unwrap();
+    };
+    let mut cycle = |rt: &mut RtLoop| {
+        let t = mono_ns();
+        let (go_on, n) = counted(|| rt.run_cycle(t));
+        assert!(go_on);
+        while rx.pop().is_ok() {}
+        while from_loop.pop().is_ok() {}
+        n
+    };
+    // warm-up: first samples, first request on the connection
+    for _ in 0..5 {
+        publish(0.0);
+        cycle(&mut rt);
+    }
+    let ask = |rt: &mut RtLoop, cmd: CtlCommand, cycle: &mut dyn FnMut(&mut RtLoop) -> u64| {
+        std::thread::scope(|s| {
+            let ipc = &ipc;
+            let h = s.spawn(move || {
+                let node = create_node(ipc, "t_ctl").unwrap();
+                let mut client = CtlClient::new(&node, ipc).unwrap();
+                client.call(cmd, Duration::from_secs(2)).unwrap()
+            });
+            // the client needs a moment to send; cycle until it has its answer
+            let mut n = 0;
+            while !h.is_finished() {
+                std::thread::sleep(Duration::from_millis(5));
+                n += cycle(rt);
+            }
+            (h.join().unwrap(), n)
+        })
+    };
+    let _ = ask(&mut rt, CtlCommand::Status, &mut cycle);
+
+    // iceoryx2's per-loan state: one malloc + one free per published sample, two samples per cycle
+    const PER_CYCLE: u64 = 2 * 2;
+    // idle cycles with fresh inputs
+    for _ in 0..20 {
+        publish(0.0);
+        assert_eq!(cycle(&mut rt), PER_CYCLE, "an idle cycle allocated");
+    }
+    // an operator request served inside the cycle (a new client's connection allocates in iceoryx2)
+    let (reply, _) = ask(&mut rt, CtlCommand::Start, &mut cycle);
+    assert_eq!(reply.outcome, 0);
+    assert_eq!(rt.engine.state(), ControllerState::Tracking);
+    // tracking cycles: pose assembly, anchored window, controller step, publish, telemetry
+    for i in 0..50 {
+        publish(0.001 * i as f64);
+        assert_eq!(cycle(&mut rt), PER_CYCLE, "tracking cycle {i} allocated");
+    }
+    let cmd = commands.latest().unwrap().unwrap();
+    assert_eq!((cmd.hold, ControllerState::from_u8(cmd.state)), (0, ControllerState::Tracking));
+    // a configuration switch at the cycle boundary (the box was built off the loop)
+    assert!(to_loop.push(prepared(&text.replace("[path]", "[obqac]\nk = 0.95\n[path]"), 2)).is_ok());
+    publish(0.05);
+    assert_eq!(cycle(&mut rt), PER_CYCLE, "switching the configuration allocated");
+    assert_eq!(rt.engine.prepared().generation, 2);
+    for _ in 0..10 {
+        publish(0.05);
+        assert_eq!(cycle(&mut rt), PER_CYCLE);
+    }
+    // a stale input and the hold it causes
+    std::thread::sleep(Duration::from_millis(250));
+    assert_eq!(cycle(&mut rt), PER_CYCLE);
+    assert_eq!(rt.engine.state(), ControllerState::Hold);
+    // shutdown hold
+    shared.term.store(true, std::sync::atomic::Ordering::Relaxed);
+    let t = mono_ns();
+    let (_, n) = counted(|| rt.run_cycle(t));
+    assert_eq!(n, PER_CYCLE);
+}
+
+#[test]
+fn our_part_of_the_cycle_does_not_allocate() {
+    use obqac::rt::engine::Engine;
+    use obqac::rt::telemetry::Telemetry;
+    use obqac_ipc::CtlRequest;
+
+    let text = "[controller]\npose_source = \"odometry\"\nhealthy_before_resume_s = 0.0\n[path]\nanchor = \"start_pose\"\n";
+    let shared = Shared::default();
+    let (mut tx, mut rx) = telemetry::channel(telemetry::QUEUE_CAPACITY);
+    let mut engine = Engine::new(prepared(text, 1));
+    let mut next = Some(prepared(&text.replace("[path]", "[obqac]\nk = 0.95\n[path]"), 2));
+    let mut retired = None;
+    let t0 = mono_ns();
+    for i in 0..400u64 {
+        let now = t0 + i * 50_000_000;
+        let robot = RobotState {
+            t_rx_ns: if (300..310).contains(&i) { 1 } else { now },
+            seq: i,
+            odom_position: [0.001 * i as f64, 0.0, 0.0],
+            body_height: 0.3,
+            ..RobotState::default()
+        };
+        let (_, n) = counted(|| {
+            if i == 200 {
+                retired = Some(engine.swap_prepared(next.take().unwrap()));
+            }
+            engine.inputs.robot = Some(robot);
+            engine.begin_cycle(now);
+            let cmd = match i {
+                10 => Some(CtlCommand::Start),
+                100 => Some(CtlCommand::Pause),
+                120 => Some(CtlCommand::Resume),
+                320 => Some(CtlCommand::Resume),
+                390 => Some(CtlCommand::Stop),
+                _ if i % 7 == 0 => Some(CtlCommand::Status),
+                _ => None,
+            };
+            if let Some(c) = cmd {
+                let _ = engine.handle_request(
+                    &CtlRequest { seq: i, command: c as u8, _pad: [0; 7] },
+                    now,
+                    &shared,
+                );
+            }
+            let out = engine.end_cycle(now, now, mono_ns);
+            tx.push(Telemetry::Cycle(out.record), &shared);
+            engine.drain_events(|e| tx.push(Telemetry::Event(e), &shared));
+            out.command
+        });
+        assert_eq!(n, 0, "cycle {i} allocated (state {:?})", engine.state());
+        while rx.pop().is_ok() {}
+        if i == 50 {
+            assert_eq!(engine.state(), ControllerState::Tracking);
+        }
+        if i == 305 {
+            assert_eq!(engine.state(), ControllerState::Hold);
+        }
+    }
+    assert_eq!(retired.unwrap().generation, 1);
+    assert_eq!(engine.state(), ControllerState::Idle);
+}
