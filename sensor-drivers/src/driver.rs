@@ -108,7 +108,9 @@ impl Source {
 #[derive(Debug)]
 pub struct Pacer {
     start: Instant,
-    first_sensor_s: Option<f64>,
+    /// The clock pacing follows (the first one seen) and its reading at `start`.
+    origin: Option<(u8, f64)>,
+    last_offset: f64,
     bytes: u64,
     baud: u32,
 }
@@ -116,31 +118,36 @@ pub struct Pacer {
 impl Pacer {
     /// A pacer starting now.
     pub fn new(baud: u32) -> Self {
-        Self { start: Instant::now(), first_sensor_s: None, bytes: 0, baud }
+        Self { start: Instant::now(), origin: None, last_offset: 0.0, bytes: 0, baud }
     }
 
     fn bytes(&mut self, n: usize) {
         self.bytes += n as u64;
-        if self.first_sensor_s.is_none() {
+        if self.origin.is_none() {
             // 10 bits per byte on an 8N1 line.
             let due = Duration::from_secs_f64(self.bytes as f64 * 10.0 / self.baud as f64);
             sleep_until(self.start + due);
         }
     }
 
-    /// Waits until a sample stamped `sensor_s` (seconds, any origin) is due; a jump back in the
-    /// sensor clock (midnight, a new recording) restarts the pacing.
-    pub fn sample(&mut self, sensor_s: f64) {
-        if !sensor_s.is_finite() {
+    /// Waits until a sample stamped `t_s` on clock `clock` (an id: a stream may carry several,
+    /// e.g. VectorNav TimeStartup and GPS time of week; only the first one seen paces) is due.
+    /// A jump back or a gap of more than a minute (midnight, a new recording) restarts the pacing.
+    pub fn sample(&mut self, clock: u8, t_s: f64) {
+        if !t_s.is_finite() {
             return;
         }
-        let first = *self.first_sensor_s.get_or_insert(sensor_s);
-        let mut offset = sensor_s - first;
-        if !(0.0..86400.0).contains(&offset) {
-            self.first_sensor_s = Some(sensor_s);
+        let (c, first) = *self.origin.get_or_insert((clock, t_s));
+        if c != clock {
+            return;
+        }
+        let mut offset = t_s - first;
+        if offset < self.last_offset - 1e-6 || offset > self.last_offset + 60.0 {
+            self.origin = Some((clock, t_s));
             self.start = Instant::now();
             offset = 0.0;
         }
+        self.last_offset = offset;
         sleep_until(self.start + Duration::from_secs_f64(offset));
     }
 }

@@ -85,7 +85,7 @@ fn main() -> anyhow::Result<()> {
                 decoder.push(&buf[..n], t, |fix| {
                     let mut fix = *fix;
                     if let Some(p) = source.pacer() {
-                        p.sample(fix.utc_time_s);
+                        p.sample(0, fix.utc_time_s);
                         fix.t_rx_ns = mono_ns();
                     }
                     if let Some((_, pubr, _)) = &ipc_ports {

@@ -170,12 +170,11 @@ fn main() -> anyhow::Result<()> {
                     }
                     let ImuEvent::Sample(mut s, src, tow) = ev else { return };
                     if let Some(p) = source.pacer() {
-                        let clock = if s.sensor_time_ns != NEVER {
-                            s.sensor_time_ns as f64 * 1e-9
-                        } else {
-                            tow.unwrap_or(f64::NAN)
-                        };
-                        p.sample(clock);
+                        if s.sensor_time_ns != NEVER {
+                            p.sample(0, s.sensor_time_ns as f64 * 1e-9);
+                        } else if let Some(tow) = tow {
+                            p.sample(1, tow);
+                        }
                         s.t_rx_ns = mono_ns();
                     }
                     if let Some((_, pubr, _)) = &ipc_ports {
