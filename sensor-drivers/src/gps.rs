@@ -318,11 +318,9 @@ impl GpsDecoder {
                     state.last_velocity_time = r.utc_s;
                 }
             }
-            Sentence::Vtg(v) => {
-                if v.sog_mps.is_some() && v.cog_true_deg.is_some() {
-                    // VTG has no time: it belongs to the epoch of the last RMC.
-                    state.last_velocity_time = state.last_rmc.map(|(t, _)| t);
-                }
+            Sentence::Vtg(v) if v.sog_mps.is_some() && v.cog_true_deg.is_some() => {
+                // VTG has no time: it belongs to the epoch of the last RMC.
+                state.last_velocity_time = state.last_rmc.map(|(t, _)| t);
             }
             Sentence::Gst(g) => state.last_gst = Some(*g),
             _ => {}

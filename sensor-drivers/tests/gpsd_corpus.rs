@@ -107,21 +107,22 @@ fn read_chk(text: &str) -> (Vec<String>, Vec<(usize, Tpv)>) {
     for line in text.lines() {
         if line.starts_with('{') {
             let v: serde_json::Value = serde_json::from_str(line).expect("chk JSON");
-            if v["class"] == "TPV" && v.get("lat").is_some() {
-                if let Some(i) = open_gga.take() {
-                    let mode = v["mode"].as_i64().unwrap_or(0);
-                    let status =
-                        v.get("status").and_then(|s| s.as_i64()).unwrap_or(if mode >= 2 { 1 } else { 0 });
-                    gga_tpv.push((
-                        i,
-                        Tpv {
-                            status,
-                            lat: v["lat"].as_f64().unwrap(),
-                            lon: v["lon"].as_f64().unwrap(),
-                            alt_msl: v.get("altMSL").and_then(|a| a.as_f64()),
-                        },
-                    ));
-                }
+            if v["class"] == "TPV"
+                && v.get("lat").is_some()
+                && let Some(i) = open_gga.take()
+            {
+                let mode = v["mode"].as_i64().unwrap_or(0);
+                let status =
+                    v.get("status").and_then(|s| s.as_i64()).unwrap_or(if mode >= 2 { 1 } else { 0 });
+                gga_tpv.push((
+                    i,
+                    Tpv {
+                        status,
+                        lat: v["lat"].as_f64().unwrap(),
+                        lon: v["lon"].as_f64().unwrap(),
+                        alt_msl: v.get("altMSL").and_then(|a| a.as_f64()),
+                    },
+                ));
             }
         } else if let Some(p) = line.rfind('$') {
             let s = &line[p..];

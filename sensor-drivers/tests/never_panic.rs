@@ -157,9 +157,8 @@ proptest! {
         stream.extend_from_slice(&[0u8; 600]);
         let mut d = ImuDecoder::new(0.0);
         let mut n = 0;
-        d.push(&stream, 1, |e| if let ImuEvent::Sample(s, _, _) = e {
-            if s.sensor_time_ns == 7 && s.ypr_ned_deg[0] == yaw as f64 { n += 1; }
-        });
+        d.push(&stream, 1, |e| if let ImuEvent::Sample(s, _, _) = e
+            && s.sensor_time_ns == 7 && s.ypr_ned_deg[0] == yaw as f64 { n += 1; });
         prop_assert!(n >= 5, "found {} of 5 packets", n);
     }
 }

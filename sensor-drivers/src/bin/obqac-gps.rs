@@ -88,10 +88,10 @@ fn main() -> anyhow::Result<()> {
                         p.sample(0, fix.utc_time_s);
                         fix.t_rx_ns = mono_ns();
                     }
-                    if let Some((_, pubr, _)) = &ipc_ports {
-                        if let Err(e) = pubr.publish(fix) {
-                            tracing::error!("publishing GnssFix: {e}");
-                        }
+                    if let Some((_, pubr, _)) = &ipc_ports
+                        && let Err(e) = pubr.publish(fix)
+                    {
+                        tracing::error!("publishing GnssFix: {e}");
                     }
                     if args.common.latency_report {
                         latency.record(mono_ns().saturating_sub(fix.t_rx_ns));
@@ -117,10 +117,10 @@ fn main() -> anyhow::Result<()> {
             }
         }
         if let Some(s) = status.due(mono_ns(), source.is_open(), &decoder.counts, source.open_count()) {
-            if let Some((_, _, pubs)) = &ipc_ports {
-                if let Err(e) = pubs.publish(s) {
-                    tracing::error!("publishing DriverStatus: {e}");
-                }
+            if let Some((_, _, pubs)) = &ipc_ports
+                && let Err(e) = pubs.publish(s)
+            {
+                tracing::error!("publishing DriverStatus: {e}");
             }
             if args.common.latency_report && live {
                 tracing::info!("{}", latency.report("gps"));

@@ -78,11 +78,11 @@ impl Configurator {
     fn on_event(&mut self, ev: &ImuEvent) {
         match ev {
             ImuEvent::Register(r) => {
-                if let Some((cmd, _, _)) = &self.awaiting {
-                    if cmd.confirmed_by(r) {
-                        tracing::info!(register = cmd.register, values = %cmd.values, "device confirmed register write");
-                        self.awaiting = None;
-                    }
+                if let Some((cmd, _, _)) = &self.awaiting
+                    && cmd.confirmed_by(r)
+                {
+                    tracing::info!(register = cmd.register, values = %cmd.values, "device confirmed register write");
+                    self.awaiting = None;
                 }
             }
             ImuEvent::DeviceError(code) => {
@@ -154,10 +154,10 @@ fn main() -> anyhow::Result<()> {
                 opens_seen = source.open_count();
                 c.restart();
             }
-            if source.is_open() {
-                if let (Some(line), Source::Serial(link)) = (c.poll(), &mut source) {
-                    link.write_all(&line);
-                }
+            if source.is_open()
+                && let (Some(line), Source::Serial(link)) = (c.poll(), &mut source)
+            {
+                link.write_all(&line);
             }
         }
         match outcome {
@@ -177,10 +177,10 @@ fn main() -> anyhow::Result<()> {
                         }
                         s.t_rx_ns = mono_ns();
                     }
-                    if let Some((_, pubr, _)) = &ipc_ports {
-                        if let Err(e) = pubr.publish(s) {
-                            tracing::error!("publishing ImuSample: {e}");
-                        }
+                    if let Some((_, pubr, _)) = &ipc_ports
+                        && let Err(e) = pubr.publish(s)
+                    {
+                        tracing::error!("publishing ImuSample: {e}");
                     }
                     if args.common.latency_report {
                         latency.record(mono_ns().saturating_sub(s.t_rx_ns));
@@ -206,10 +206,10 @@ fn main() -> anyhow::Result<()> {
             }
         }
         if let Some(s) = status.due(mono_ns(), source.is_open(), &decoder.counts, source.open_count()) {
-            if let Some((_, _, pubs)) = &ipc_ports {
-                if let Err(e) = pubs.publish(s) {
-                    tracing::error!("publishing DriverStatus: {e}");
-                }
+            if let Some((_, _, pubs)) = &ipc_ports
+                && let Err(e) = pubs.publish(s)
+            {
+                tracing::error!("publishing DriverStatus: {e}");
             }
             if args.common.latency_report && !replay {
                 tracing::info!("{}", latency.report("imu"));

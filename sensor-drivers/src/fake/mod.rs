@@ -53,12 +53,7 @@ fn in_windows(windows: &[[f64; 2]], t: f64) -> bool {
 
 /// GGA quality at `t` from the script (the last entry at or before `t`), else the default.
 pub fn scripted_quality(cfg: &FakeSensorsConfig, t: f64) -> u8 {
-    cfg.gps_quality_script
-        .iter()
-        .filter(|[ts, _]| *ts <= t)
-        .last()
-        .map(|[_, q]| *q as u8)
-        .unwrap_or(cfg.gps_quality)
+    cfg.gps_quality_script.iter().rfind(|[ts, _]| *ts <= t).map(|[_, q]| *q as u8).unwrap_or(cfg.gps_quality)
 }
 
 /// One simulated serial device: its pty (absent while vanished) and the bytes waiting for their
@@ -110,10 +105,10 @@ impl Port {
     fn flush_due(&mut self, now: Instant) {
         while self.queue.front().is_some_and(|(due, _)| *due <= now) {
             let (_, bytes) = self.queue.pop_front().expect("front exists");
-            if let Some(p) = &self.pty {
-                if let Err(e) = p.write(&bytes) {
-                    tracing::debug!("pty write: {e}");
-                }
+            if let Some(p) = &self.pty
+                && let Err(e) = p.write(&bytes)
+            {
+                tracing::debug!("pty write: {e}");
             }
         }
     }
@@ -164,10 +159,10 @@ impl FakeSensors {
 
     /// The truth now: fresh ground truth if there is some, else the script.
     fn truth(&mut self, t_s: f64, gt: Option<&TopicSubscriber<GroundTruth>>) -> Truth {
-        if let Some(sub) = gt {
-            if let Ok(Some(g)) = sub.latest() {
-                self.last_truth = Some((mono_ns(), g));
-            }
+        if let Some(sub) = gt
+            && let Ok(Some(g)) = sub.latest()
+        {
+            self.last_truth = Some((mono_ns(), g));
         }
         let timeout_ns = (self.cfg.ground_truth_timeout_s * 1e9) as u64;
         match self.last_truth {
