@@ -22,8 +22,21 @@ pub fn mono_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
-/// Age of a monotonic timestamp at `now_ns`, [`NEVER`] when the stamp is 0 (never received) or
-/// in the future.
+/// Stamps at most this far after the reader's `now` count as fresh (age 0): a process reads its
+/// clock, then takes a sample that another core stamped a moment later. Further in the future
+/// means a broken clock or sample, and counts as never received.
+pub const MAX_FUTURE_STAMP_NS: u64 = 1_000_000_000;
+
+/// Age of a monotonic timestamp at `now_ns`: [`NEVER`] when the stamp is 0 (never received) or
+/// more than [`MAX_FUTURE_STAMP_NS`] in the future, 0 when it is only slightly in the future.
 pub fn age_ns(stamp_ns: u64, now_ns: u64) -> u64 {
-    if stamp_ns == 0 || stamp_ns > now_ns { NEVER } else { now_ns - stamp_ns }
+    if stamp_ns == 0 {
+        NEVER
+    } else if stamp_ns <= now_ns {
+        now_ns - stamp_ns
+    } else if stamp_ns - now_ns <= MAX_FUTURE_STAMP_NS {
+        0
+    } else {
+        NEVER
+    }
 }

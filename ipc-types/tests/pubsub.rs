@@ -51,3 +51,13 @@ fn hold_commands_are_never_applicable() {
     let nan = VelocityCommand { u: [f64::NAN, 0.0, 0.0, 0.0], ..go };
     assert!(!nan.is_applicable(now));
 }
+
+#[test]
+fn ages_of_never_past_and_slightly_future_stamps() {
+    use obqac_ipc::{NEVER, age_ns};
+    assert_eq!(age_ns(0, 100), NEVER);
+    assert_eq!(age_ns(40, 100), 60);
+    // stamped by another core just after the reader took its clock
+    assert_eq!(age_ns(100_500, 100_000), 0);
+    assert_eq!(age_ns(5_000_000_000, 1_000), NEVER);
+}

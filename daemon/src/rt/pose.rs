@@ -269,8 +269,11 @@ mod tests {
         // exactly at the limit is still fresh
         i.gnss = Some(fix(300_000_000, 4, [0.0; 3]));
         assert_eq!(assemble(&cfg(PoseSource::GnssImu), &i, NOW).causes, 0);
-        // a stamp in the future is not fresh
+        // a stamp a moment after the cycle's clock read (another core) is fresh
         i.gnss = Some(GnssFix { t_rx_ns: NOW + 1, ..fix(0, 4, [0.0; 3]) });
+        assert_eq!(assemble(&cfg(PoseSource::GnssImu), &i, NOW).causes, 0);
+        // a stamp far in the future is not
+        i.gnss = Some(GnssFix { t_rx_ns: NOW + 2_000_000_000, ..fix(0, 4, [0.0; 3]) });
         assert_eq!(assemble(&cfg(PoseSource::GnssImu), &i, NOW).causes, ControllerStatus::HOLD_POSE_STALE);
     }
 

@@ -19,7 +19,7 @@ pub enum ZeroReason {
     Hold,
     /// The command's `valid_until_ns` has passed.
     Expired,
-    /// The command is older than the command timeout (or stamped in the future / never).
+    /// The command is older than the command timeout (or unstamped, or stamped far in the future).
     Stale,
     /// The command contains NaN or infinite velocities.
     NotFinite,
@@ -179,8 +179,11 @@ mod tests {
         assert_eq!(decide(Some(&hold), now, T), Decision::Zero(ZeroReason::Hold));
         let nan = go(now, [0.0, f64::NAN, 0.0, 0.0]);
         assert_eq!(decide(Some(&nan), now, T), Decision::Zero(ZeroReason::NotFinite));
-        let future = go(now + 5 * MS, [0.0, 0.3, 0.0, 0.0]);
-        assert_eq!(decide(Some(&future), now, T), Decision::Zero(ZeroReason::Stale), "stamped in the future");
+        // stamped by the controller's core just after our clock read: fresh
+        let soon = go(now + 5 * MS, [0.0, 0.3, 0.0, 0.0]);
+        assert!(matches!(decide(Some(&soon), now, T), Decision::Walk { .. }), "stamped a moment later");
+        let future = go(now + 2_000 * MS, [0.0, 0.3, 0.0, 0.0]);
+        assert_eq!(decide(Some(&future), now, T), Decision::Zero(ZeroReason::Stale), "stamped far in the future");
         let unstamped = VelocityCommand { t_computed_ns: 0, ..c };
         assert_eq!(decide(Some(&unstamped), now, T), Decision::Zero(ZeroReason::Stale));
     }
