@@ -130,7 +130,9 @@ impl RtLoop {
         self.ports.gnss.clear_notifications();
         self.ports.imu.clear_notifications();
         self.ports.robot.clear_notifications();
-        self.engine.begin_cycle(t_wake);
+        // Freshness is judged after the samples were taken, so a sample stamped by another core
+        // between the wake-up and the read is not "in the future".
+        self.engine.begin_cycle(mono_ns());
         let engine = &mut self.engine;
         let shared = &*self.shared;
         let _ = self.ports.ctl.serve(|req| engine.handle_request(req, t_wake, shared));
