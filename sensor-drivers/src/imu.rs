@@ -188,7 +188,7 @@ impl ImuDecoder {
                 Step::Reject { consumed, why, .. } => {
                     self.counts.reject(why);
                     if let Some(n) = self.log_limit.allow(t_ns) {
-                        let shown = &data[..consumed.clamp(1, data.len()).max(8.min(data.len()))];
+                        let shown = &data[..consumed.clamp(1, data.len())];
                         tracing::debug!(
                             reason = why.name(),
                             suppressed = n,
