@@ -25,7 +25,7 @@ pub fn mono_ns() -> u64 {
 /// Stamps at most this far after the reader's `now` count as fresh (age 0): a process reads its
 /// clock, then takes a sample that another core stamped a moment later. Further in the future
 /// means a broken clock or sample, and counts as never received.
-pub const MAX_FUTURE_STAMP_NS: u64 = 1_000_000_000;
+pub const MAX_FUTURE_STAMP_NS: u64 = 100_000_000;
 
 /// Age of a monotonic timestamp at `now_ns`: [`NEVER`] when the stamp is 0 (never received) or
 /// more than [`MAX_FUTURE_STAMP_NS`] in the future, 0 when it is only slightly in the future.

@@ -59,5 +59,5 @@ fn ages_of_never_past_and_slightly_future_stamps() {
     assert_eq!(age_ns(40, 100), 60);
     // stamped by another core just after the reader took its clock
     assert_eq!(age_ns(100_500, 100_000), 0);
-    assert_eq!(age_ns(5_000_000_000, 1_000), NEVER);
+    assert_eq!(age_ns(200_000_000, 1_000), NEVER);
 }

@@ -1,5 +1,10 @@
 //! The simulated robot: eq. 1 driven by the commanded velocity through an optional pure delay
 //! (in steps) and a first-order lag, observed with optional Gaussian pose noise.
+//!
+//! Without lag the plant is the paper's discrete eq. 1, one step per period. With a lag the
+//! velocity changes during the period, so the plant integrates the lag and eq. 1 over
+//! [`LAG_SUBSTEPS`] substeps, as a real robot (and the fake Go1 at 500 Hz) would: applying the
+//! end-of-period velocity for the whole period would make the lag look half a period shorter.
 
 use std::collections::VecDeque;
 
@@ -7,6 +12,9 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::model::{Control, State, step};
+
+/// Substeps per period when the plant has an actuator lag (25 = the fake Go1's 500 Hz at Ts = 50 ms).
+pub const LAG_SUBSTEPS: usize = 25;
 
 /// Plant imperfections; all zero is the paper's ideal plant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -27,16 +35,20 @@ pub struct Plant {
     v: Control,
     queue: VecDeque<Control>,
     opts: PlantOptions,
+    /// Lag factor per substep.
     alpha: f64,
+    substeps: usize,
     ts: f64,
 }
 
 impl Plant {
     /// A robot at rest at `q0`.
     pub fn new(q0: State, opts: PlantOptions, ts: f64) -> Self {
-        let alpha = if opts.actuator_tau_s > 0.0 { 1.0 - (-ts / opts.actuator_tau_s).exp() } else { 1.0 };
+        let substeps = if opts.actuator_tau_s > 0.0 { LAG_SUBSTEPS } else { 1 };
+        let dt = ts / substeps as f64;
+        let alpha = if opts.actuator_tau_s > 0.0 { 1.0 - (-dt / opts.actuator_tau_s).exp() } else { 1.0 };
         let queue = std::iter::repeat_n(Control::zeros(), opts.delay_steps).collect();
-        Self { q: q0, v: Control::zeros(), queue, opts, alpha, ts }
+        Self { q: q0, v: Control::zeros(), queue, opts, alpha, substeps, ts }
     }
 
     /// True pose.
@@ -68,8 +80,11 @@ impl Plant {
     pub fn apply(&mut self, u: &Control) {
         self.queue.push_back(*u);
         let u_eff = self.queue.pop_front().unwrap_or(*u);
-        self.v += (u_eff - self.v) * self.alpha;
-        self.q = step(&self.q, &self.v, self.ts);
+        let dt = self.ts / self.substeps as f64;
+        for _ in 0..self.substeps {
+            self.v += (u_eff - self.v) * self.alpha;
+            self.q = step(&self.q, &self.v, dt);
+        }
     }
 }
 
@@ -93,6 +108,10 @@ mod tests {
         p.apply(&u);
         assert_eq!(p.velocity(), Control::zeros());
         p.apply(&u);
+        // after one period of lag the velocity is 1 - e^(-Ts/tau)
         assert!((p.velocity()[1] - (1.0 - (-1.0f64).exp())).abs() < 1e-12);
+        // and the distance covered is the integral of the lagged velocity, less than v * Ts
+        let expected = 0.1 - 0.1 * (1.0 - (-1.0f64).exp());
+        assert!((p.pose()[1] - expected).abs() < 2e-3, "x {} vs {expected}", p.pose()[1]);
     }
 }

@@ -1,0 +1,150 @@
+//! Shared set-up of the hardware-in-the-loop tests.
+
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::sync::{Mutex, MutexGuard, Once};
+use std::time::{Duration, Instant};
+
+use obqac::sim::run::{Start, trial_rng};
+use obqac::sim::{Experiment, Scenario};
+use obqac::stack::{Observer, PROCESSES, Stack, StackSpec, find_binary};
+use obqac_ipc::{ConfigFile, ControllerState, CtlCommand, CtlOutcome};
+
+/// Values every HIL stack uses on top of the scenario: realistic sensor noise and actuator lag, no
+/// real-time priority (tests share two cores), and freshness limits that tolerate a loaded CI
+/// machine (the fault tests tighten what they test).
+pub const HIL_BASE: &str = "\
+[fake_sensors]\ngps_noise_m = [0.01, 0.01, 0.02]\nheading_noise_rad = 0.005\ngps_rate_hz = 50.0\n\
+[fake_go1]\nvelocity_tau_s = 0.1\n\
+[sim]\nnoise_pos_sigma_m = 0.01\nnoise_heading_sigma_rad = 0.005\nactuator_tau_s = 0.1\n\
+[controller]\npriority = 0\nimu_max_age_s = 0.25\ngnss_max_age_s = 0.5\nrobot_max_age_s = 0.3\n";
+
+static BUILD: Once = Once::new();
+static EXCLUSIVE: Mutex<()> = Mutex::new(());
+
+/// One stack at a time per test binary: two cores do not run two full stacks with real-time
+/// margins (cargo already runs the test binaries one after another).
+pub fn exclusive() -> MutexGuard<'static, ()> {
+    EXCLUSIVE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Makes sure the stack's binaries exist next to the test binary: `cargo test --workspace` builds
+/// them; when this test crate runs alone they are built here.
+pub fn ensure_binaries() {
+    BUILD.call_once(|| {
+        if PROCESSES.iter().all(|p| find_binary(p).is_some()) {
+            return;
+        }
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = std::process::Command::new(cargo)
+            .args(["build", "--workspace", "--bins"])
+            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+            .status()
+            .expect("running cargo build");
+        assert!(status.success(), "cargo build of the stack's binaries failed");
+    });
+    for p in PROCESSES {
+        assert!(find_binary(p).is_some(), "{p} not found next to the test binary");
+    }
+}
+
+/// A launched stack with its observer and the experiment it runs.
+pub struct Hil {
+    pub stack: Stack,
+    pub obs: Observer,
+    pub exp: Experiment,
+    pub start: obqac::model::State,
+}
+
+/// Launches `scenario` with `HIL_BASE` plus `extra` TOML, the robot starting at a random start of `seed`.
+pub fn launch(name: &str, scenario: Scenario, extra: &str, seed: u64) -> Hil {
+    ensure_binaries();
+    let mut user = ConfigFile::parse(HIL_BASE, "hil base").unwrap();
+    user.overlay(&ConfigFile::parse(extra, name).unwrap());
+    let exp = Experiment::new(Some(scenario), &user).unwrap();
+    let start = Start::Random.pose(&exp.reference, &exp.sim, &mut trial_rng(seed, 0));
+    let run_dir: PathBuf = std::env::temp_dir().join(format!("obqac-hil-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let prefix = format!("t_hil_{name}_{}", std::process::id());
+    let spec = StackSpec::new(run_dir, &prefix, &exp.file, start).unwrap();
+    let stack = Stack::launch(spec).unwrap();
+    let obs = Observer::new(&prefix).unwrap();
+    Hil { stack, obs, exp, start }
+}
+
+impl Hil {
+    /// Polls for `d`, failing if a process died.
+    pub fn run_for(&mut self, d: Duration) {
+        let t0 = Instant::now();
+        while t0.elapsed() < d {
+            self.alive();
+            self.obs.poll_for(Duration::from_millis(10)).unwrap();
+        }
+    }
+
+    /// Panics with the log of any process that ended.
+    pub fn alive(&mut self) {
+        if let Err(e) = self.stack.check_alive() {
+            panic!("{e}");
+        }
+    }
+
+    /// Polls until `cond` holds, or panics after `timeout` with `what`.
+    pub fn wait_for(
+        &mut self,
+        timeout: Duration,
+        what: &str,
+        mut cond: impl FnMut(&mut Observer) -> bool,
+    ) -> Duration {
+        let t0 = Instant::now();
+        loop {
+            self.alive();
+            self.obs.poll().unwrap();
+            if cond(&mut self.obs) {
+                return t0.elapsed();
+            }
+            assert!(
+                t0.elapsed() < timeout,
+                "timed out after {timeout:?} waiting for {what}; run dir {}",
+                self.stack.spec.run_dir.display()
+            );
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// The controller's newest state.
+    pub fn state(&self) -> Option<ControllerState> {
+        self.obs.last_status().map(|s| ControllerState::from_u8(s.state))
+    }
+
+    /// Sends `command` until the daemon accepts it (inputs healthy long enough), or panics.
+    pub fn ctl_until_accepted(&mut self, command: CtlCommand, timeout: Duration) {
+        let t0 = Instant::now();
+        loop {
+            self.alive();
+            self.obs.poll().unwrap();
+            if let Ok(r) = self.obs.ctl(command) {
+                if r.outcome == CtlOutcome::Accepted as u8 {
+                    return;
+                }
+            }
+            assert!(t0.elapsed() < timeout, "{command:?} not accepted within {timeout:?}");
+            self.obs.poll_for(Duration::from_millis(50)).unwrap();
+        }
+    }
+
+    /// Waits for the first status, then starts tracking.
+    pub fn start_tracking(&mut self) {
+        self.wait_for(Duration::from_secs(30), "the first controller status", |o| o.last_status().is_some());
+        self.ctl_until_accepted(CtlCommand::Start, Duration::from_secs(30));
+        self.wait_for(Duration::from_secs(5), "tracking", |o| {
+            o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) == ControllerState::Tracking)
+        });
+    }
+
+    /// Speed of the fake robot's body, from its ground truth (planar, m/s, plus |yaw rate|).
+    pub fn robot_speed(&self) -> f64 {
+        self.obs.truth().map_or(f64::NAN, |t| t.u_true[1].hypot(t.u_true[2]) + t.u_true[0].abs())
+    }
+}

@@ -1,0 +1,84 @@
+//! The whole chain tracks like the pure simulator: the same scenario, start, noise and actuator lag
+//! through real processes, pseudo-terminals, UDP and shared memory must give the same deviation, RMS
+//! error and reach step as `obqac sim` (a frame, sign or unit mistake anywhere would not).
+
+mod common;
+
+use std::time::Duration;
+
+use obqac::analysis::metrics::{self, Metrics};
+use obqac::control::Controller;
+use obqac::model::Control;
+use obqac::sim::Scenario;
+use obqac::sim::run::{run_once, trial_rng};
+use obqac_ipc::ControllerState;
+
+/// The pure simulation of the same run, and its smallest margin to the reach thresholds after the
+/// reach step (relative: 0.2 means every error stayed below 80 % of its threshold).
+fn pure_sim(h: &common::Hil) -> (Metrics, f64) {
+    let setup = h.exp.run_setup();
+    let spec = h.exp.spec(None, None).unwrap();
+    let mut ctrl: Box<dyn Controller> = spec.build(setup.limits, setup.ts).unwrap();
+    let run = run_once(ctrl.as_mut(), &setup, h.start, &mut trial_rng(7, 1));
+    let after = run.metrics.reach_step.map_or(run.log.len(), |s| s + 5);
+    let worst = run.log[after.min(run.log.len())..]
+        .iter()
+        .map(|r| (r.pos_err() / metrics::REACH_POS_M).max(r.heading_err().abs() / metrics::REACH_HEADING_RAD))
+        .fold(0.0, f64::max);
+    (run.metrics, 1.0 - worst)
+}
+
+fn track_and_compare(name: &str, scenario: Scenario) {
+    let _one_stack_at_a_time = common::exclusive();
+    // Generous freshness and lateness limits: this test checks frames, signs and units along the
+    // chain; the fault tests check the watchdogs. One hold on a loaded machine (the robot brakes and
+    // must re-accelerate within the rate limits) would spoil the figures.
+    let relaxed = "[controller]\nmax_lateness_s = 0.04\nimu_max_age_s = 0.6\ngnss_max_age_s = 1.0\nrobot_max_age_s = 1.0\n[bridge]\nlink_loss_timeout_s = 1.0\n";
+    let mut h = common::launch(name, scenario, relaxed, 3);
+    h.start_tracking();
+    let k = h.exp.reference.last_index;
+    let secs = k as f64 * h.exp.ts() + 30.0;
+    h.wait_for(Duration::from_secs_f64(secs), "the end of the lap", |o| {
+        o.records.len() >= k
+            || o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) != ControllerState::Tracking)
+    });
+    assert_eq!(h.state(), Some(ControllerState::Tracking), "left tracking before the end of the lap");
+    let log = &h.obs.records[..k];
+    let hil = metrics::compute(log, &h.exp.control.limits.limits(), h.exp.ts(), Control::zeros());
+    let (sim, margin) = pure_sim(&h);
+    eprintln!(
+        "{name}: HIL Xi {:.5} RMS {:.4} reach {:?}; sim Xi {:.5} RMS {:.4} reach {:?}",
+        hil.xi, hil.rms_pos_err_m, hil.reach_step, sim.xi, sim.rms_pos_err_m, sim.reach_step
+    );
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    assert!(rel(hil.xi, sim.xi) < 0.25, "Xi {} vs sim {}", hil.xi, sim.xi);
+    assert!(
+        rel(hil.rms_pos_err_m, sim.rms_pos_err_m) < 0.25,
+        "RMS {} vs sim {}",
+        hil.rms_pos_err_m,
+        sim.rms_pos_err_m
+    );
+    let (hr, sr) =
+        (hil.reach_step.expect("HIL never reached the path"), sim.reach_step.expect("sim never reached"));
+    // The reach step is the last crossing of a threshold. It is a stable figure only when the
+    // errors after it stay clear of the thresholds; on the lemniscate with a 0.1 s lag the heading
+    // error at the lobes comes within a few mrad of 0.05 rad, and one noisy sample moves the reach
+    // step by hundreds of steps. Compare it where it is well conditioned, print it always.
+    eprintln!("{name}: reach-threshold margin after reach in the simulator {:.0} %", margin * 100.0);
+    if margin > 0.2 {
+        assert!(rel(hr as f64, sr as f64) < 0.10, "reach step {hr} vs sim {sr}");
+    }
+    assert_eq!(hil.constraint_violations, 0);
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "unclean exits: {bad:?}");
+}
+
+#[test]
+fn field_circle_tracks_like_the_simulator() {
+    track_and_compare("circle", Scenario::FieldCircle);
+}
+
+#[test]
+fn field_lemniscate_tracks_like_the_simulator() {
+    track_and_compare("lemniscate", Scenario::FieldLemniscate);
+}
