@@ -20,6 +20,8 @@ struct Cli {
 enum Command {
     /// Closed-loop simulation of one controller in one scenario.
     Sim(cli::sim::SimArgs),
+    /// Run the whole stack (fake Go1, simulated sensors, drivers, bridge, controller) on this machine.
+    Demo(cli::demo::DemoArgs),
     /// Convergence-time analysis of the paper's eqs. 13-19.
     Reach(cli::reach::ReachArgs),
     /// Run several controllers on the same random starts and print the paper's comparison.
@@ -51,6 +53,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Sim(a) => cli::sim::run(a),
+        Command::Demo(a) => cli::demo::run(a),
         Command::Reach(a) => cli::reach::run(a),
         Command::Compare(a) => cli::compare::run(a).map_err(CliError::Runtime),
         Command::Ctl(a) => cli::ctl::run(a),

@@ -3,6 +3,7 @@
 pub mod compare;
 pub mod config_check;
 pub mod ctl;
+pub mod demo;
 pub mod output;
 pub mod reach;
 pub mod replay;

@@ -183,7 +183,11 @@ mod tests {
         let soon = go(now + 5 * MS, [0.0, 0.3, 0.0, 0.0]);
         assert!(matches!(decide(Some(&soon), now, T), Decision::Walk { .. }), "stamped a moment later");
         let future = go(now + 2_000 * MS, [0.0, 0.3, 0.0, 0.0]);
-        assert_eq!(decide(Some(&future), now, T), Decision::Zero(ZeroReason::Stale), "stamped far in the future");
+        assert_eq!(
+            decide(Some(&future), now, T),
+            Decision::Zero(ZeroReason::Stale),
+            "stamped far in the future"
+        );
         let unstamped = VelocityCommand { t_computed_ns: 0, ..c };
         assert_eq!(decide(Some(&unstamped), now, T), Decision::Zero(ZeroReason::Stale));
     }
