@@ -34,7 +34,7 @@ fn track_and_compare(name: &str, scenario: Scenario) {
     // chain; the fault tests check the watchdogs. One hold on a loaded machine (the robot brakes and
     // must re-accelerate within the rate limits) would spoil the figures.
     let relaxed = "[controller]\nmax_lateness_s = 0.04\nimu_max_age_s = 0.6\ngnss_max_age_s = 1.0\nrobot_max_age_s = 1.0\n[bridge]\nlink_loss_timeout_s = 1.0\n";
-    let mut h = common::launch(name, scenario, relaxed, 3);
+    let mut h = common::launch(name, scenario, &[relaxed], 3);
     h.start_tracking();
     let k = h.exp.reference.last_index;
     let secs = k as f64 * h.exp.ts() + 30.0;

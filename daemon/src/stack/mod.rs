@@ -82,6 +82,21 @@ impl Stack {
         Ok(())
     }
 
+    /// SIGKILLs the process called `name` and forgets it (a fault injection: the rest keeps running,
+    /// and [`Stack::check_alive`] no longer reports it). Returns false if it was not running.
+    pub fn kill(&mut self, name: &str) -> bool {
+        let before = self.procs.len();
+        self.procs.retain(|p| p.name() != name);
+        before != self.procs.len()
+    }
+
+    /// SIGTERMs the process called `name`, waits up to `grace` and forgets it; returns its exit status.
+    pub fn terminate(&mut self, name: &str, grace: Duration) -> Option<std::process::ExitStatus> {
+        let idx = self.procs.iter().position(|p| p.name() == name)?;
+        let mut p = self.procs.remove(idx);
+        p.stop(grace)
+    }
+
     /// The process called `name`, if started.
     pub fn proc(&mut self, name: &str) -> Option<&mut Proc> {
         self.procs.iter_mut().find(|p| p.name() == name)

@@ -57,11 +57,14 @@ pub struct Hil {
     pub start: obqac::model::State,
 }
 
-/// Launches `scenario` with `HIL_BASE` plus `extra` TOML, the robot starting at a random start of `seed`.
-pub fn launch(name: &str, scenario: Scenario, extra: &str, seed: u64) -> Hil {
+/// Launches `scenario` with `HIL_BASE` and then each of `extras` (TOML) laid over it, the robot
+/// starting at a random start of `seed`.
+pub fn launch(name: &str, scenario: Scenario, extras: &[&str], seed: u64) -> Hil {
     ensure_binaries();
     let mut user = ConfigFile::parse(HIL_BASE, "hil base").unwrap();
-    user.overlay(&ConfigFile::parse(extra, name).unwrap());
+    for extra in extras {
+        user.overlay(&ConfigFile::parse(extra, name).unwrap());
+    }
     let exp = Experiment::new(Some(scenario), &user).unwrap();
     let start = Start::Random.pose(&exp.reference, &exp.sim, &mut trial_rng(seed, 0));
     let run_dir: PathBuf = std::env::temp_dir().join(format!("obqac-hil-{name}-{}", std::process::id()));
