@@ -1,11 +1,15 @@
-//! One control step of the baselines, in the steady state of the paper's scenario: NMPC N = 20
-//! and N = 10 (RTI), iNMPC N = 20, full SQP N = 20, LTV LQR N = 20, and OBQAC for scale.
+//! One control step of the baselines in the paper's scenario: NMPC N = 20 and N = 10 (RTI),
+//! iNMPC N = 20, full SQP N = 20, LTV LQR N = 20, and OBQAC for scale.
 //!
-//! Each benchmark first drives the controller along the path for a few hundred steps (so that
-//! the warm start is that of a running loop), then times steps at a fixed window of states taken
-//! from that run, cycling through them.
+//! Each criterion benchmark times the controller inside a running closed loop: the robot starts
+//! on `P_0`, 300 steps are run before timing (a warm start like that of a running loop), and
+//! every timed iteration is the next step of that loop (plant step included, ~10 ns). After the
+//! criterion runs, whole closed-loop runs from 3 m away are timed step by step for the tail
+//! percentiles criterion's batch means do not show, with and without the steps during which
+//! the thread was preempted (the VM shows scheduler stalls of several ms under load).
 
 use std::hint::black_box;
+use std::time::Instant;
 
 use criterion::{Criterion, criterion_group};
 use obqac::config::ControllerKind;
@@ -14,41 +18,43 @@ use obqac::model::{Control, State, step};
 use obqac::sim::{Experiment, Scenario};
 use obqac_ipc::ConfigFile;
 
-/// States and previous commands of a closed-loop run from `P_0` (steps `k0..k0 + n`).
-fn trajectory(
-    exp: &Experiment,
-    ctrl: &mut dyn Controller,
-    k0: usize,
-    n: usize,
-) -> Vec<(usize, State, Control)> {
-    let ts = exp.ts();
-    let (mut q, mut u_prev) = (exp.reference.at(0), Control::zeros());
-    let mut out = Vec::with_capacity(n);
-    for k in 0..k0 + n {
-        if k >= k0 {
-            out.push((k, q, u_prev));
-        }
-        let o = ctrl.step(&StepInput { q, reference: exp.reference.window(k, ctrl.preview()), u_prev });
-        q = step(&q, &o.u, ts);
-        u_prev = o.u;
+/// A closed loop that can be advanced one step at a time.
+struct Loop<'a> {
+    exp: &'a Experiment,
+    ctrl: Box<dyn Controller>,
+    k: usize,
+    q: State,
+    u_prev: Control,
+}
+
+impl<'a> Loop<'a> {
+    fn new(exp: &'a Experiment, ctrl: Box<dyn Controller>, q0: State) -> Self {
+        Self { exp, ctrl, k: 0, q: q0, u_prev: Control::zeros() }
     }
-    out
+
+    /// One controller step and one plant step; restarts from `P_0` at the end of the path.
+    fn advance(&mut self) -> obqac::control::StepOutput {
+        if self.k >= self.exp.reference.last_index {
+            self.ctrl.reset();
+            (self.k, self.q, self.u_prev) = (0, self.exp.reference.at(0), Control::zeros());
+        }
+        let reference = self.exp.reference.window(self.k, self.ctrl.preview());
+        let out = self.ctrl.step(&StepInput { q: self.q, reference, u_prev: self.u_prev });
+        self.q = step(&self.q, &out.u, self.exp.ts());
+        self.u_prev = out.u;
+        self.k += 1;
+        out
+    }
 }
 
 fn bench_one(c: &mut Criterion, exp: &Experiment, name: &str, kind: ControllerKind, horizon: usize) {
     let setup = exp.run_setup();
     let spec = exp.spec(Some(kind), Some(horizon)).unwrap();
-    let mut ctrl = spec.build(setup.limits, setup.ts).unwrap();
-    let states = trajectory(exp, ctrl.as_mut(), 300, 200);
-    let mut i = 0;
-    c.bench_function(name, |b| {
-        b.iter(|| {
-            let (k, q, u_prev) = states[i % states.len()];
-            i += 1;
-            let input = StepInput { q, reference: exp.reference.window(k, ctrl.preview()), u_prev };
-            black_box(ctrl.step(black_box(&input)))
-        })
-    });
+    let mut lp = Loop::new(exp, spec.build(setup.limits, setup.ts).unwrap(), exp.reference.at(0));
+    for _ in 0..300 {
+        lp.advance();
+    }
+    c.bench_function(name, |b| b.iter(|| black_box(lp.advance())));
 }
 
 fn baselines(c: &mut Criterion) {
@@ -65,8 +71,15 @@ fn baselines(c: &mut Criterion) {
     bench_one(c, &exp, "nmpc_sqp_n20_step", ControllerKind::Nmpc, 20);
 }
 
-/// Per-step percentiles over whole closed-loop runs of the paper's scenario (3 m start, the
-/// transient included), which criterion's batch means do not show.
+/// Involuntary context switches of this thread so far (Linux), to spot preempted steps.
+fn preemptions() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/thread-self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("nonvoluntary_ctxt_switches:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Per-step percentiles over whole closed-loop runs of the paper's scenario (random 3 m starts,
+/// the transient included), over all steps and over the steps that were not preempted.
 fn closed_loop_percentiles() {
     let user =
         ConfigFile::parse("[nmpc]\ntime_budget_s = 1.0\n[inmpc]\ntime_budget_s = 1.0\n", "bench").unwrap();
@@ -79,20 +92,34 @@ fn closed_loop_percentiles() {
         ("lqr", ControllerKind::Lqr, 20),
         ("obqac", ControllerKind::Obqac, 1),
     ];
-    println!("closed-loop step time over 3 paper-sim runs (2141 steps each, from 3 m):");
+    let k = exp.reference.last_index;
+    println!("closed-loop step time, 3 paper-sim runs of {k} steps from random 3 m starts:");
     for (name, kind, n) in cases {
         let spec = exp.spec(Some(kind), Some(n)).unwrap();
-        let mut times = Vec::new();
+        let (mut all, mut calm) = (Vec::new(), Vec::new());
         for trial in 0..3 {
-            let mut ctrl = spec.build(setup.limits, setup.ts).unwrap();
             let mut rng = obqac::sim::run::trial_rng(1, trial);
             let q0 = obqac::sim::Start::Random.pose(&exp.reference, &exp.sim, &mut rng);
-            let r = obqac::sim::run_once(ctrl.as_mut(), &setup, q0, &mut rng);
-            times.extend(r.log.iter().map(|s| s.compute_ns));
+            let mut lp = Loop::new(&exp, spec.build(setup.limits, setup.ts).unwrap(), q0);
+            for _ in 0..k {
+                let before = preemptions();
+                let t0 = Instant::now();
+                black_box(lp.advance());
+                let ns = t0.elapsed().as_nanos() as u64;
+                all.push(ns);
+                if before.is_some() && before == preemptions() {
+                    calm.push(ns);
+                }
+            }
         }
-        times.sort_unstable();
-        let p = |q: f64| obqac::analysis::metrics::percentile_sorted(&times, q) as f64 / 1e3;
-        println!("  {name:<9} p50 {:>8.1} us  p99 {:>8.1} us  max {:>8.1} us", p(50.0), p(99.0), p(100.0));
+        let show = |v: &mut Vec<u64>| {
+            v.sort_unstable();
+            let p = |q: f64| obqac::analysis::metrics::percentile_sorted(v, q) as f64 / 1e3;
+            format!("p50 {:>7.1} us  p99 {:>7.1} us  max {:>7.1} us", p(50.0), p(99.0), p(100.0))
+        };
+        let n_calm = calm.len();
+        println!("  {name:<9} all steps: {}", show(&mut all));
+        println!("  {:<9} not preempted ({n_calm} steps): {}", "", show(&mut calm));
     }
 }
 

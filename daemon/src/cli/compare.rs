@@ -14,6 +14,7 @@ use serde::Serialize;
 use super::load_config;
 use super::output::emit;
 use crate::analysis::metrics::{Metrics, Timing, percentile_sorted};
+use crate::analysis::plots::plot_compare;
 use crate::analysis::summary::{Stat, Summary};
 use crate::config::ControllerKind;
 use crate::control::{ControllerSpec, Limits, Violations};
@@ -48,7 +49,8 @@ pub struct CompareArgs {
     /// Print Markdown tables (for the README).
     #[arg(long)]
     pub markdown: bool,
-    /// Write the comparison figures into this folder.
+    /// Write the comparison figures (trial 0 of every controller, and the Pareto plot) into this
+    /// folder.
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// Worker threads (default: one per core). `--jobs 1` gives the cleanest compute timings.
@@ -143,25 +145,48 @@ pub struct CompareJson<'a> {
 
 /// Runs `obqac compare`.
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
-    if args.plot.is_some() && !PLOTS_AVAILABLE {
-        bail!("--plot is not available for obqac compare yet (the comparison figures are not implemented)");
-    }
     let exp = experiment(args)?;
     let specs = specs(args, &exp)?;
     let pool = thread_pool(args.jobs)?;
     let bar = progress(args.trials as usize * specs.len());
     let mut results = Vec::with_capacity(specs.len());
+    // Trial 0 of every controller, kept for the figures.
+    let mut first_runs = Vec::new();
     for (token, spec) in args.controllers.iter().zip(&specs) {
         bar.set_message(token.label.clone());
-        let trials = pool.install(|| run_controller(&exp, spec, args, &bar));
-        results.push(summarise(&token.label, &trials.0, trials.1));
+        let (mut trials, wall) = pool.install(|| run_controller(&exp, spec, args, &bar));
+        results.push(summarise(&token.label, &trials, wall));
+        if args.plot.is_some() {
+            first_runs.push((token.label.clone(), trials.swap_remove(0)));
+        }
     }
     bar.finish_and_clear();
+    if let Some(dir) = &args.plot {
+        plot(dir, &exp, &first_runs, &results)?;
+    }
     print(args, &exp, &results)
 }
 
-/// Whether `crate::analysis::plots` offers the comparison figures yet.
-const PLOTS_AVAILABLE: bool = false;
+/// The comparison figures: metrics over k and the OBQAC/LQR profiles of trial 0, and the Pareto
+/// plot of mean Xi against the median step time.
+fn plot(
+    dir: &std::path::Path,
+    exp: &Experiment,
+    first_runs: &[(String, RunResult)],
+    results: &[ControllerResult],
+) -> anyhow::Result<()> {
+    let runs: Vec<(String, &RunResult)> = first_runs.iter().map(|(l, r)| (l.clone(), r)).collect();
+    let pareto: Vec<(String, f64, f64)> = results
+        .iter()
+        .filter_map(|r| Some((r.label.clone(), r.summary.xi?.mean, r.step_time_ns.p50 as f64)))
+        .collect();
+    let files = plot_compare(dir, &runs, &exp.run_setup().limits, exp.ts(), &pareto)
+        .with_context(|| format!("writing the figures into {}", dir.display()))?;
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+    Ok(())
+}
 
 fn experiment(args: &CompareArgs) -> anyhow::Result<Experiment> {
     let user = load_config(args.config.as_ref()).map_err(|e| anyhow::anyhow!("{e}"))?;

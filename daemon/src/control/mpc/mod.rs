@@ -9,11 +9,11 @@
 //!   rolled out from the measured pose with eq. 1, so the linearisation is always consistent with
 //!   the measurement (at start and after a reset: the applied command held over the horizon);
 //! - RTI (`scheme = "rti"`, the default) solves one QP and applies its first command. Full SQP
-//!   (`"sqp"`) relinearises about each QP solution (rolled out again) until the commands change by
+//!   (`"sqp"`) relinearises about the current plan (rolled out again) until the commands change by
 //!   less than `sqp_tolerance` or `max_iterations` QPs were solved. The Hessian is the exact cost
-//!   Hessian (the cost is quadratic; constraint curvature is dropped, Gauss-Newton style), and full
-//!   steps are taken: the only nonlinearity is the heading in `F(theta)`, which converges in a few
-//!   iterations.
+//!   Hessian (the cost is quadratic; constraint curvature is dropped: Gauss-Newton), and after the
+//!   first QP each step is globalised by a backtracking line search on the exact cost of the
+//!   rolled-out plan (full steps alone cycle in the transient, when the heading is far off).
 //! - the safe fallback is OBQAC, stepped every cycle so that its integrators are current when it is
 //!   needed: if the first QP fails (infeasible, numerical trouble, iteration cap) or the step runs
 //!   past `time_budget_s`, OBQAC's command is applied and the step is flagged `fallback`. A later
@@ -31,7 +31,7 @@ use std::time::{Duration, Instant};
 use obqac_ipc::config::{ConfigError, check_int, check_positive, check_range};
 
 use super::{Controller, Limits, Obqac, ObqacGains, StepInput, StepOutput};
-use crate::model::{Control, State, THETA, wrap_angle};
+use crate::model::{Control, State, THETA, step, wrap_angle};
 pub use inmpc::InmpcConfig;
 pub use nmpc::{NmpcConfig, Scheme};
 use qp::{HorizonQp, NI, QpData, QpShape};
@@ -124,6 +124,9 @@ pub struct Mpc {
     plan: Vec<Control>,
     has_plan: bool,
     u_bar: Vec<Control>,
+    /// The last QP's commands, and a line-search candidate (buffers, allocated once).
+    trial: Vec<Control>,
+    candidate: Vec<Control>,
     theta_bar: Vec<f64>,
     refs: Vec<State>,
     zeta: [f64; NI],
@@ -160,6 +163,8 @@ impl Mpc {
             plan: vec![Control::zeros(); n],
             has_plan: false,
             u_bar: vec![Control::zeros(); n],
+            trial: vec![Control::zeros(); n],
+            candidate: vec![Control::zeros(); n],
             theta_bar: vec![0.0; n],
             refs: vec![State::zeros(); n],
             zeta: [0.0; NI],
@@ -226,12 +231,12 @@ impl Mpc {
         let first = self.limits.admissible(u_prev, self.ts);
         let vmax = Control::from(self.limits.velocity_max);
         let du_max = Control::from(self.limits.accel_max) * self.ts;
-        let (mut found, mut iterations) = (false, 0);
+        let (mut found, mut iterations, mut cost) = (false, 0, f64::INFINITY);
         for it in 0..max_qps {
             let limit = if it == 0 {
                 self.p.time_budget_s
             } else {
-                (budget.saturating_sub(t0.elapsed())).as_secs_f64()
+                budget.saturating_sub(t0.elapsed()).as_secs_f64()
             };
             if limit <= 0.0 {
                 break;
@@ -252,13 +257,26 @@ impl Mpc {
             if !out.solved || t0.elapsed() > budget {
                 break;
             }
-            let mut step = 0.0f64;
             for i in 0..self.p.horizon {
-                let u = self.qp.u(i);
-                step = step.max((u - self.u_bar[i]).amax());
-                self.plan[i] = u;
+                self.trial[i] = self.qp.u(i);
             }
-            found = true;
+            let step = if found {
+                match self.line_search(q, cost) {
+                    Some((step, c)) => {
+                        cost = c;
+                        step
+                    }
+                    None => break,
+                }
+            } else {
+                // The first QP is taken whole: that is the RTI iterate.
+                let step =
+                    self.trial.iter().zip(&self.u_bar).map(|(a, b)| (a - b).amax()).fold(0.0, f64::max);
+                self.plan.copy_from_slice(&self.trial);
+                found = true;
+                cost = if max_qps > 1 { self.plan_cost(q, &self.plan) } else { 0.0 };
+                step
+            };
             if it + 1 == max_qps || step < self.p.sqp_tolerance {
                 break;
             }
@@ -266,6 +284,48 @@ impl Mpc {
             self.roll_out(q[THETA]);
         }
         (found, iterations)
+    }
+
+    /// Backtracking along `trial - plan` until the exact cost decreases (full SQP globalisation:
+    /// the QP step is a Gauss-Newton descent direction, and every point between two feasible
+    /// plans is feasible since the constraints on the commands are linear). Moves `plan`;
+    /// returns the largest command change and the new cost, or `None` when no decrease is found.
+    fn line_search(&mut self, q: &State, cost: f64) -> Option<(f64, f64)> {
+        let mut alpha = 1.0;
+        for _ in 0..8 {
+            for i in 0..self.p.horizon {
+                self.candidate[i] = self.plan[i] + (self.trial[i] - self.plan[i]) * alpha;
+            }
+            let c = self.plan_cost(q, &self.candidate);
+            if c < cost {
+                let step =
+                    self.candidate.iter().zip(&self.plan).map(|(a, b)| (a - b).amax()).fold(0.0, f64::max);
+                self.plan.copy_from_slice(&self.candidate);
+                return Some((step, c));
+            }
+            alpha *= 0.5;
+        }
+        None
+    }
+
+    /// The exact (nonlinear) cost of a plan rolled out from `q` with eq. 1.
+    fn plan_cost(&self, q: &State, u: &[Control]) -> f64 {
+        let n = self.p.horizon;
+        let (mut x, mut zeta, mut j) = (*q, self.zeta, 0.0);
+        for (i, (u, r)) in u.iter().zip(&self.refs).enumerate() {
+            x = step(&x, u, self.ts);
+            let w = if i + 1 == n { &self.p.qf } else { &self.p.q };
+            let e = x - r;
+            j += (0..4).map(|a| w[a] * e[a] * e[a] + self.p.r[a] * u[a] * u[a]).sum::<f64>();
+            if let Some(int) = &self.p.integral {
+                let t = inmpc::track_errors(&x, r);
+                for a in 0..NI {
+                    zeta[a] += self.ts * t[a];
+                    j += int.qi[a] * zeta[a] * zeta[a];
+                }
+            }
+        }
+        j
     }
 
     /// Advances the integral states with the measured error against `P_k`.

@@ -50,7 +50,7 @@ impl Default for NmpcConfig {
             r: [0.1; 4],
             scheme: Scheme::Rti,
             max_iterations: 10,
-            sqp_tolerance: 1e-6,
+            sqp_tolerance: 1e-4,
             qp_max_iterations: 50,
             time_budget_s: 0.025,
         }

@@ -366,9 +366,13 @@ impl HorizonQp {
     }
 }
 
+/// Clarabel's settings. Iterative refinement is off: on this QP it changes no iterate measurably
+/// (the termination test is on the true residuals either way) but cost 40 % of the time
+/// (N = 20 RTI: 630 us per step with it, 360 us without, in the same closed loop).
 fn settings(max_iter: u32, time_limit_s: f64) -> Result<DefaultSettings<f64>, SetupError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
+        .iterative_refinement_enable(false)
         .presolve_enable(false)
         .max_iter(max_iter)
         .time_limit(time_limit_s)
