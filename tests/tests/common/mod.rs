@@ -151,3 +151,16 @@ impl Hil {
         self.obs.truth().map_or(f64::NAN, |t| t.u_true[1].hypot(t.u_true[2]) + t.u_true[0].abs())
     }
 }
+
+impl Drop for Hil {
+    /// Kills what is left and removes the run folder, unless the test failed (then the logs, the
+    /// configuration and the recording stay for the post-mortem, and the path is in the message).
+    fn drop(&mut self) {
+        for p in PROCESSES {
+            self.stack.kill(p);
+        }
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.stack.spec.run_dir);
+        }
+    }
+}
