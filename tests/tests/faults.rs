@@ -15,9 +15,7 @@ const NO_LAG: &str = "[fake_go1]\nvelocity_tau_s = 0.0\n";
 fn launch(name: &str, extra: &str) -> Hil {
     let mut h = common::launch(name, Scenario::FieldCircle, &[NO_LAG, extra], 5);
     h.start_tracking();
-    h.wait_for(Duration::from_secs(10), "the robot walking", |o| {
-        o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
-    });
+    walking(&mut h);
     h
 }
 
@@ -35,6 +33,19 @@ fn wait_state(h: &mut Hil, state: ControllerState, timeout: Duration) -> Control
         o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) == state)
     });
     *h.obs.last_status().unwrap()
+}
+
+/// Operator resume (retried until the inputs are healthy long enough), then walking again.
+fn resume_and_walk(h: &mut Hil) {
+    h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
+    wait_state(h, ControllerState::Tracking, Duration::from_secs(2));
+    walking(h);
+}
+
+fn walking(h: &mut Hil) {
+    h.wait_for(Duration::from_secs(10), "the robot walking", |o| {
+        o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
+    });
 }
 
 fn finish(mut h: Hil) {
@@ -58,9 +69,7 @@ fn controller_kill9_zeroes_the_robot_within_the_command_timeout_and_a_restart_re
     h.stack.start("obqac-controller").unwrap();
     h.obs.statuses.clear();
     h.start_tracking();
-    h.wait_for(Duration::from_secs(10), "walking again", |o| {
-        o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
-    });
+    walking(&mut h);
     let now: Vec<u32> = ["obqac-fake-go1", "obqac-bridge", "obqac-gps", "obqac-imu"]
         .iter()
         .map(|p| h.stack.proc(p).unwrap().pid())
@@ -82,11 +91,7 @@ fn gps_kill9_holds_within_the_freshness_limit_and_tracking_resumes_after_restart
     assert_ne!(s.hold_causes & ControllerStatus::HOLD_POSE_STALE, 0);
     time_to_standstill(&mut h, s.t_ns, Duration::from_secs(1));
     h.stack.start("obqac-gps").unwrap();
-    h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
-    wait_state(&mut h, ControllerState::Tracking, Duration::from_secs(2));
-    h.wait_for(Duration::from_secs(10), "walking again", |o| {
-        o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
-    });
+    resume_and_walk(&mut h);
     finish(h);
 }
 
@@ -102,11 +107,7 @@ fn a_degrading_fix_holds_and_tracking_resumes_after_recovery_and_an_operator_res
     assert_ne!(s.hold_causes & ControllerStatus::HOLD_GNSS_QUALITY, 0, "hold causes {:#x}", s.hold_causes);
     time_to_standstill(&mut h, s.t_ns, Duration::from_secs(1));
     // no resume while the fix is bad; accepted once RTK fixed is back
-    h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
-    wait_state(&mut h, ControllerState::Tracking, Duration::from_secs(2));
-    h.wait_for(Duration::from_secs(10), "walking again", |o| {
-        o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
-    });
+    resume_and_walk(&mut h);
     finish(h);
 }
 
@@ -122,11 +123,7 @@ fn imu_garbage_and_a_vanished_port_hold_while_stale_and_recover() {
     time_to_standstill(&mut h, s.t_ns, Duration::from_secs(1));
     // wait past the vanish window, then resume
     h.run_for(Duration::from_secs(3));
-    h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
-    wait_state(&mut h, ControllerState::Tracking, Duration::from_secs(2));
-    h.wait_for(Duration::from_secs(10), "walking again", |o| {
-        o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
-    });
+    resume_and_walk(&mut h);
     finish(h);
 }
 
