@@ -16,8 +16,8 @@ use std::time::Duration;
 
 use obqac::rt::prepared::Prepared;
 use obqac::rt::runtime::{Handover, Ports, RtLoop};
-use obqac::rt::sd_notify::SdNotify;
 use obqac::rt::telemetry::{self, Shared};
+use obqac_ipc::sd_notify::SdNotify;
 use obqac_ipc::services::{ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{
     ConfigFile, ControllerState, CtlClient, CtlCommand, IpcConfig, RobotState, TopicPublisher,

@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod samples;
+pub mod sd_notify;
 pub mod services;
 
 pub use config::{ConfigError, ConfigFile, IpcConfig, Validate};

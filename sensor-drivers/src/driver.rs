@@ -1,5 +1,6 @@
 //! What both driver binaries share: the byte source (serial port or replay file), the periodic
-//! driver-status sample, replay pacing, the latency statistics and the stop flag.
+//! driver-status sample, replay pacing, the latency statistics, the stop flag and the systemd
+//! notifications.
 
 use std::fs::File;
 use std::io::Read;
@@ -8,6 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use obqac_ipc::sd_notify::{SdNotify, WatchdogPacer};
 use obqac_ipc::{DriverKind, DriverStatus, NEVER, age_ns, mono_ns};
 
 use crate::config::Backoff;
@@ -266,6 +268,51 @@ impl Latency {
             ),
             None => format!("{what} receive-to-publish latency: no samples"),
         }
+    }
+}
+
+/// The driver's side of the systemd protocol: `READY=1` once the services are open (the port may
+/// still be absent: it is reopened with back-off), `WATCHDOG=1` from the loop, `STATUS=` when the
+/// port opens or closes and `STOPPING=1` on a stop request. Without `NOTIFY_SOCKET` every call is
+/// a branch; nothing allocates either way.
+#[derive(Debug)]
+pub struct ServiceManager {
+    sd: SdNotify,
+    pacer: WatchdogPacer,
+    port_open: Option<bool>,
+}
+
+impl ServiceManager {
+    /// Connects to `$NOTIFY_SOCKET`, if set.
+    pub fn from_env() -> Self {
+        Self::new(SdNotify::from_env())
+    }
+
+    /// Wraps a notifier.
+    pub fn new(sd: SdNotify) -> Self {
+        let pacer = WatchdogPacer::new(&sd);
+        Self { sd, pacer, port_open: None }
+    }
+
+    /// `READY=1` with a status line.
+    pub fn ready(&self, status: &str) {
+        self.sd.ready(status);
+    }
+
+    /// Called once per loop iteration (the loop wakes at least every serial read timeout).
+    #[inline]
+    pub fn tick(&mut self, now_ns: u64, port_open: bool) {
+        self.pacer.tick(&self.sd, now_ns);
+        if self.port_open != Some(port_open) {
+            self.port_open = Some(port_open);
+            self.sd.status(if port_open { "port open" } else { "port closed; reopening with back-off" });
+        }
+    }
+
+    /// `STOPPING=1`.
+    pub fn stopping(&self) {
+        self.sd.stopping();
+        self.sd.status("stopping");
     }
 }
 

@@ -18,9 +18,9 @@ use obqac::rt::prepared::Prepared;
 use obqac::rt::recorder::Recorder;
 use obqac::rt::reload::Supervisor;
 use obqac::rt::runtime::{self, Handover};
-use obqac::rt::sd_notify::SdNotify;
 use obqac::rt::telemetry::{self, Shared};
 use obqac_ipc::ConfigFile;
+use obqac_ipc::sd_notify::SdNotify;
 
 #[derive(Parser, Debug)]
 #[command(name = "obqac-controller", version, about = "OBQAC real-time path-tracking daemon")]

@@ -1,6 +1,6 @@
 //! The controller daemon's runtime (`obqac-controller`): pose assembly, the state machine, the
 //! real-time loop on an absolute time grid, deadlines, reload, telemetry, the recorder and the
-//! systemd protocol.
+//! systemd protocol (through [`obqac_ipc::sd_notify`]).
 //!
 //! Threads: the **loop thread** (`obqac-rt`, pinned, SCHED_FIFO when permitted) owns every iceoryx2
 //! port and runs [`engine::Engine`] once per period; the **main thread** owns the signals, the
@@ -15,6 +15,5 @@ pub mod prepared;
 pub mod recorder;
 pub mod reload;
 pub mod runtime;
-pub mod sd_notify;
 pub mod state_machine;
 pub mod telemetry;

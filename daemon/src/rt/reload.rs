@@ -10,8 +10,8 @@ use obqac_ipc::{ConfigFile, ControllerState, ControllerStatus};
 
 use super::prepared::{DaemonConfig, PrepareError, Prepared};
 use super::recorder::{EventRecord, Recorder};
-use super::sd_notify::SdNotify;
 use super::telemetry::{Event, Shared, Telemetry};
+use obqac_ipc::sd_notify::SdNotify;
 
 /// A successfully prepared reload.
 pub struct Reloaded {

@@ -19,8 +19,8 @@ use obqac_ipc::{
 use super::engine::Engine;
 use super::loop_timer::{LoopTimer, RtSetup, block_signals_on_this_thread, setup_realtime};
 use super::prepared::Prepared;
-use super::sd_notify::SdNotify;
 use super::telemetry::{Shared, Telemetry, TelemetrySender};
+use obqac_ipc::sd_notify::SdNotify;
 
 /// Hold cycles published after SIGTERM/SIGINT before the loop exits.
 pub const STOP_HOLD_CYCLES: u32 = 3;

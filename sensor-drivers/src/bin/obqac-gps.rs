@@ -10,7 +10,9 @@ use obqac_ipc::services::{GNSS_FIX, GNSS_STATUS};
 use obqac_ipc::{DriverKind, IpcConfig, TopicPublisher, create_node, mono_ns};
 use obqac_sensors::cli::{DriverArgs, parse_datum};
 use obqac_sensors::config::GpsConfig;
-use obqac_sensors::driver::{Latency, Replay, Source, StatusTracker, init_logging, stop_flag, stopped};
+use obqac_sensors::driver::{
+    Latency, Replay, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
+};
 use obqac_sensors::gps::GpsDecoder;
 use obqac_sensors::json;
 use obqac_sensors::serial::ReadOutcome;
@@ -75,9 +77,16 @@ fn main() -> anyhow::Result<()> {
     let live = args.common.replay.is_none();
     let deadline = args.common.exit_after.map(|s| mono_ns() + (s * 1e9) as u64);
     let mut buf = [0u8; 4096];
+    let mut manager = ServiceManager::from_env();
+    manager.ready(if matches!(source, Source::Replay(_)) {
+        "replaying"
+    } else {
+        "running; opening the port"
+    });
     tracing::info!(device = %cfg.device.display(), min_quality = cfg.min_quality, "obqac-gps running");
 
     while !stopped(&stop) && deadline.is_none_or(|d| mono_ns() < d) {
+        manager.tick(mono_ns(), source.is_open());
         match source.read(&mut buf) {
             ReadOutcome::Data(n) => {
                 let t = mono_ns();
@@ -126,6 +135,9 @@ fn main() -> anyhow::Result<()> {
                 tracing::info!("{}", latency.report("gps"));
             }
         }
+    }
+    if stopped(&stop) {
+        manager.stopping();
     }
     let _ = out.flush(); // stdout may be a closed pipe (`| head`): not an error of the driver
     tracing::info!("frames: {}", decoder.counts.summary());

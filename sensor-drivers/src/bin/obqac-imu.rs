@@ -13,7 +13,9 @@ use obqac_ipc::services::{IMU_SAMPLE, IMU_STATUS};
 use obqac_ipc::{DriverKind, IpcConfig, NEVER, TopicPublisher, create_node, mono_ns};
 use obqac_sensors::cli::DriverArgs;
 use obqac_sensors::config::ImuConfig;
-use obqac_sensors::driver::{Latency, Replay, Source, StatusTracker, init_logging, stop_flag, stopped};
+use obqac_sensors::driver::{
+    Latency, Replay, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
+};
 use obqac_sensors::imu::{ImuDecoder, ImuEvent};
 use obqac_sensors::json;
 use obqac_sensors::serial::ReadOutcome;
@@ -144,10 +146,17 @@ fn main() -> anyhow::Result<()> {
     let mut out = std::io::BufWriter::new(stdout.lock());
     let deadline = args.common.exit_after.map(|s| mono_ns() + (s * 1e9) as u64);
     let mut buf = [0u8; 4096];
+    let mut manager = ServiceManager::from_env();
+    manager.ready(if matches!(source, Source::Replay(_)) {
+        "replaying"
+    } else {
+        "running; opening the port"
+    });
     let mut opens_seen = 0;
     tracing::info!(device = %cfg.device.display(), configure = cfg.configure_device, "obqac-imu running");
 
     while !stopped(&stop) && deadline.is_none_or(|d| mono_ns() < d) {
+        manager.tick(mono_ns(), source.is_open());
         let outcome = source.read(&mut buf);
         if let Some(c) = configurator.as_mut() {
             if source.open_count() != opens_seen {
@@ -215,6 +224,9 @@ fn main() -> anyhow::Result<()> {
                 tracing::info!("{}", latency.report("imu"));
             }
         }
+    }
+    if stopped(&stop) {
+        manager.stopping();
     }
     let _ = out.flush(); // stdout may be a closed pipe (`| head`): not an error of the driver
     tracing::info!("frames: {}", decoder.counts.summary());

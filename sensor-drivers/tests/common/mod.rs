@@ -36,18 +36,42 @@ impl Stack {
 
     /// Spawns `exe --config <config> args...`, stderr to `<name>.log` in the temp dir.
     pub fn spawn(&mut self, name: &str, exe: &str, args: &[&str]) {
+        self.spawn_env(name, exe, args, &[]);
+    }
+
+    /// [`Stack::spawn`] with extra environment variables.
+    pub fn spawn_env(&mut self, name: &str, exe: &str, args: &[&str], env: &[(&str, &str)]) {
         let log = std::fs::File::create(self.path(&format!("{name}.log"))).unwrap();
         let child = Command::new(exe)
             .arg("--config")
             .arg(&self.config)
             .args(args)
             .env("RUST_LOG", "info")
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(log)
             .spawn()
             .unwrap_or_else(|e| panic!("spawning {exe}: {e}"));
         self.children.push((name.to_string(), child));
+    }
+
+    /// The pid of the child named `name`.
+    pub fn pid(&self, name: &str) -> u32 {
+        self.children.iter().find(|(n, _)| n == name).map(|(_, c)| c.id()).expect(name)
+    }
+
+    /// Waits up to `timeout` for the child named `name` to exit; its status if it did.
+    pub fn wait_exit(&mut self, name: &str, timeout: Duration) -> Option<std::process::ExitStatus> {
+        let end = Instant::now() + timeout;
+        let (_, c) = self.children.iter_mut().find(|(n, _)| n == name).expect(name);
+        while Instant::now() < end {
+            if let Some(st) = c.try_wait().unwrap() {
+                return Some(st);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        None
     }
 
     /// Panics (with the logs) if a child exited.

@@ -7,6 +7,7 @@ use std::sync::atomic::Ordering;
 
 use anyhow::Context;
 use clap::Parser;
+use obqac_ipc::sd_notify::SdNotify;
 use obqac_ipc::{IpcConfig, Validate, config::load_or_default};
 use obqac_unitree::bridge::{BridgeConfig, RunOptions, measure, run};
 use obqac_unitree::rt;
@@ -78,7 +79,7 @@ fn main() -> anyhow::Result<()> {
 
     let source_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let source = measure_ns.map(|_| measure::spawn_command_source(ipc.clone(), source_stop.clone()));
-    let opts = RunOptions { stop, measure_ns };
+    let opts = RunOptions { stop, measure_ns, sd: std::sync::Arc::new(SdNotify::from_env()) };
     let summary = run(&cfg, &ipc, &opts, |addr| {
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "listening on {addr}");

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use iceoryx2::prelude::FileDescriptorBased;
+use obqac_ipc::sd_notify::{SdNotify, WatchdogPacer};
 use obqac_ipc::services::{ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{
     IpcConfig, IpcError, TopicPublisher, TopicSubscriber, VelocityCommand, create_node, mono_ns,
@@ -61,13 +62,16 @@ pub enum RunError {
     Ipc(#[from] IpcError),
 }
 
-/// Options that are not configuration: the stop flag and measurement.
+/// Options that are not configuration: the stop flag, measurement and the service manager.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     /// Set by SIGTERM/SIGINT: the bridge sends zero velocity for `shutdown_zero_s`, then returns.
     pub stop: Arc<AtomicBool>,
     /// Run this long, recording send timing and command latency, then shut down as on a signal.
     pub measure_ns: Option<u64>,
+    /// systemd notification (`READY=1` once bound, `WATCHDOG=1` from the loop, `STATUS=` on link
+    /// changes, `STOPPING=1` on a stop request); [`SdNotify::disabled`] outside systemd.
+    pub sd: Arc<SdNotify>,
 }
 
 /// What the bridge did, returned when it stops.
@@ -128,10 +132,13 @@ pub fn run(
     let mut log = LogState::new(start);
     let mut recorder = opts.measure_ns.map(|ns| Recorder::new(period, ns));
     let measure_end = opts.measure_ns.map(|ns| start + ns);
+    let sd = &*opts.sd;
+    let mut pacer = WatchdogPacer::new(sd);
 
     info!(%robot, %local, rate_hz = cfg.rate_hz, level_flag = cfg.level_flag, encrypt_crc = cfg.encrypt_crc,
         "bridge running; zero velocity until the first command");
     on_bound(local);
+    sd.ready("running; waiting for the robot");
 
     loop {
         // Wake for a deferred send, and exactly when the walking command goes stale or expires, so
@@ -142,6 +149,7 @@ pub fn run(
                 .as_ref()
                 .filter(|_| walking)
                 .map(|c| c.t_computed_ns.saturating_add(timeout_ns).min(c.valid_until_ns).saturating_add(1)),
+            pacer.next_due_ns(),
         ]
         .into_iter()
         .flatten()
@@ -151,6 +159,7 @@ pub fn run(
         if opts.stop.load(Ordering::Relaxed) || measure_end.is_some_and(|end| mono_ns() >= end) {
             break;
         }
+        pacer.tick(sd, mono_ns());
         let mut deadline = None;
         if tick {
             let n = timer.take_expirations();
@@ -217,7 +226,7 @@ pub fn run(
         }
 
         let lost = link.stats.link_lost(now, link_timeout_ns);
-        log.link(lost, now, &link.stats);
+        log.link(lost, now, &link.stats, sd);
         if got_state || now >= last_publish + STATE_HEARTBEAT_NS {
             state_seq += 1;
             let sample = robot_state(last_state.as_ref(), &link.stats, state_seq, now, lost);
@@ -234,6 +243,8 @@ pub fn run(
     // Shutdown: zero velocity on the send grid for at least shutdown_zero_s, then return.
     let stop_at = mono_ns();
     let end = stop_at + (cfg.shutdown_zero_s * 1e9) as u64;
+    sd.stopping();
+    sd.status("stopping: sending zero velocity");
     info!(seconds = cfg.shutdown_zero_s, "stopping: sending zero velocity");
     let zero = Decision::Zero(ZeroReason::Shutdown);
     link.send(&builder, &zero);
@@ -243,6 +254,7 @@ pub fn run(
             timer.take_expirations();
         }
         let t = link.send(&builder, &zero);
+        pacer.tick(sd, t);
         if t >= end {
             break;
         }
@@ -316,9 +328,14 @@ impl LogState {
         self.next_transition_log = now + TRANSITION_LOG_NS;
     }
 
-    fn link(&mut self, lost: bool, now: u64, s: &LinkStats) {
+    fn link(&mut self, lost: bool, now: u64, s: &LinkStats, sd: &SdNotify) {
         if self.lost == Some(lost) {
             return;
+        }
+        match (self.lost, lost) {
+            (None, true) => {}
+            (_, false) => sd.status("robot link up"),
+            (Some(_), true) => sd.status("robot link lost"),
         }
         // The first "lost" at start-up is expected until the robot answers; say it once at debug.
         match (self.lost, lost) {

@@ -40,14 +40,19 @@ impl Stack {
 
     /// Starts `obqac-bridge --config <this stack> args...`.
     pub fn bridge(&self, args: &[&str]) -> Proc {
-        Proc::spawn(BRIDGE, &self.config, args, self.log_path("bridge"))
+        self.bridge_env(args, &[])
+    }
+
+    /// Starts `obqac-bridge --config <this stack> args...` with extra environment variables.
+    pub fn bridge_env(&self, args: &[&str], env: &[(&str, &str)]) -> Proc {
+        Proc::spawn(BRIDGE, &self.config, args, env, self.log_path("bridge"))
     }
 
     /// Starts `obqac-fake-go1 --config <this stack> --bind 127.0.0.1:0 args...`.
     pub fn fake_go1(&self, args: &[&str]) -> Proc {
         let mut all = vec!["--bind", "127.0.0.1:0"];
         all.extend_from_slice(args);
-        Proc::spawn(FAKE_GO1, &self.config, &all, self.log_path("fake_go1"))
+        Proc::spawn(FAKE_GO1, &self.config, &all, &[], self.log_path("fake_go1"))
     }
 }
 
@@ -66,13 +71,14 @@ pub struct Proc {
 }
 
 impl Proc {
-    fn spawn(bin: &str, config: &PathBuf, args: &[&str], log: PathBuf) -> Self {
+    fn spawn(bin: &str, config: &PathBuf, args: &[&str], env: &[(&str, &str)], log: PathBuf) -> Self {
         let stderr = std::fs::File::create(&log).unwrap();
         let mut child = Command::new(bin)
             .arg("--config")
             .arg(config)
             .args(args)
             .env("RUST_LOG", "info")
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(stderr)
