@@ -127,10 +127,10 @@ impl Hil {
         loop {
             self.alive();
             self.obs.poll().unwrap();
-            if let Ok(r) = self.obs.ctl(command) {
-                if r.outcome == CtlOutcome::Accepted as u8 {
-                    return;
-                }
+            if let Ok(r) = self.obs.ctl(command)
+                && r.outcome == CtlOutcome::Accepted as u8
+            {
+                return;
             }
             assert!(t0.elapsed() < timeout, "{command:?} not accepted within {timeout:?}");
             self.obs.poll_for(Duration::from_millis(50)).unwrap();
