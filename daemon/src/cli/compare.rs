@@ -323,6 +323,7 @@ fn report(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult], st
         "psi",
         "RMS pos. err [m]",
         "max err after reach [m]",
+        "final err [m]",
         "reached",
         "reach step, median [p5, p95]",
         "violations / trial",
@@ -365,11 +366,12 @@ fn main_row(r: &ControllerResult) -> Vec<String> {
         s.psi.map_or("-".into(), |st| format!("{:.2e}", st.mean)),
         pm(&s.rms_pos_err_m, 3),
         pm(&s.max_pos_err_after_reach_m, 3),
+        pm(&s.final_pos_err_m, 3),
         format!("{}/{}", s.reached, s.trials),
         reach,
         s.constraint_violations.map_or("-".into(), |st| format!("{:.1}", st.mean)),
-        format!("{:.1}", r.step_time_ns.p50 as f64 / 1e3),
-        format!("{:.1}", r.step_time_ns.p99 as f64 / 1e3),
+        micros(r.step_time_ns.p50),
+        micros(r.step_time_ns.p99),
         r.fallbacks.to_string(),
     ]
 }
@@ -396,6 +398,12 @@ fn ratios(results: &[ControllerResult]) -> String {
         out += &format!("  {:<10} {:>9.0}x ; {:>9.0}x\n", r.label, p50, mean);
     }
     out
+}
+
+/// Nanoseconds as microseconds, with three decimals below 10 us.
+fn micros(ns: u64) -> String {
+    let us = ns as f64 / 1e3;
+    if us < 10.0 { format!("{us:.3}") } else { format!("{us:.1}") }
 }
 
 fn fmt4(v: &[f64; 4], p: usize) -> String {
