@@ -414,9 +414,14 @@ fn fmt4(v: &[f64; 4], p: usize) -> String {
 fn render(head: &[&str], rows: &[Vec<String>], style: Style) -> String {
     match style {
         Style::Markdown => {
-            let mut out = format!("| {} |\n|{}\n", head.join(" | "), "---|".repeat(head.len()));
+            // A `|` inside a cell (as in "max |u|") would split it.
+            let row = |cells: Vec<&str>| {
+                let cells: Vec<String> = cells.iter().map(|c| c.replace('|', "\\|")).collect();
+                format!("| {} |\n", cells.join(" | "))
+            };
+            let mut out = row(head.to_vec()) + &format!("|{}\n", "---|".repeat(head.len()));
             for r in rows {
-                out += &format!("| {} |\n", r.join(" | "));
+                out += &row(r.iter().map(String::as_str).collect());
             }
             out
         }
@@ -502,6 +507,7 @@ mod tests {
         assert_eq!(results[2].violations, Violations::default());
         let md = report(&args, &exp, &results, Style::Markdown);
         assert!(md.contains("| controller | Xi |") && md.contains("| nmpc-2 |"), "{md}");
+        assert!(md.contains("| max \\|u\\| (w, vx, vy, vz) |"), "{md}");
         assert!(md.contains("compute time relative to obqac"));
         let plain = report(&args, &exp, &results, Style::Plain);
         assert!(plain.lines().any(|l| l.starts_with("lqr-sat-3")), "{plain}");
