@@ -3,7 +3,7 @@
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use obqac::cli::{self, CliError};
+use obqac::cli;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -55,7 +55,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => cli::sim::run(a),
         Command::Demo(a) => cli::demo::run(a),
         Command::Reach(a) => cli::reach::run(a),
-        Command::Compare(a) => cli::compare::run(a).map_err(CliError::Runtime),
+        Command::Compare(a) => cli::compare::run(a),
         Command::Ctl(a) => cli::ctl::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::Replay(a) => cli::replay::run(a),

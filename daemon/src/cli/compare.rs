@@ -144,17 +144,24 @@ pub struct CompareJson<'a> {
 }
 
 /// Runs `obqac compare`.
-pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
-    let exp = experiment(args)?;
-    let specs = specs(args, &exp)?;
+pub fn run(args: &CompareArgs) -> Result<(), super::CliError> {
+    // Bad configuration or controller lists are the user's to fix: exit status 2.
+    let usage = |e: anyhow::Error| super::CliError::Usage(format!("{e:#}"));
+    let exp = experiment(args).map_err(usage)?;
+    let specs = specs(args, &exp).map_err(usage)?;
+    compare(args, &exp, &specs).map_err(super::CliError::Runtime)
+}
+
+/// Runs every controller on the same starts and prints the outcome.
+fn compare(args: &CompareArgs, exp: &Experiment, specs: &[ControllerSpec]) -> anyhow::Result<()> {
     let pool = thread_pool(args.jobs)?;
     let bar = progress(args.trials as usize * specs.len());
     let mut results = Vec::with_capacity(specs.len());
     // Trial 0 of every controller, kept for the figures.
     let mut first_runs = Vec::new();
-    for (token, spec) in args.controllers.iter().zip(&specs) {
+    for (token, spec) in args.controllers.iter().zip(specs) {
         bar.set_message(token.label.clone());
-        let (mut trials, wall) = pool.install(|| run_controller(&exp, spec, args, &bar));
+        let (mut trials, wall) = pool.install(|| run_controller(exp, spec, args, &bar));
         results.push(summarise(&token.label, &trials, wall));
         if args.plot.is_some() {
             first_runs.push((token.label.clone(), trials.swap_remove(0)));
@@ -162,9 +169,9 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     }
     bar.finish_and_clear();
     if let Some(dir) = &args.plot {
-        plot(dir, &exp, &first_runs, &results)?;
+        plot(dir, exp, &first_runs, &results)?;
     }
-    print(args, &exp, &results)
+    print(args, exp, &results)
 }
 
 /// The comparison figures: metrics over k and the OBQAC/LQR profiles of trial 0, and the Pareto

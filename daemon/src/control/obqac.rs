@@ -131,7 +131,11 @@ impl Controller for Obqac {
         let (p_k, p_next) = match input.reference {
             [a, b, ..] => (a, b),
             [a] => (a, a),
-            [] => return hold_output(),
+            [] => {
+                // No reference: brake within the rate limits.
+                let bounds = self.limits.admissible(&input.u_prev, self.ts);
+                return StepOutput { u: bounds.clamp(&Control::zeros()), ..hold_output() };
+            }
         };
         let b = self.desired_command(&input.q, p_k, p_next);
         if b.iter().any(|v| !v.is_finite()) {
