@@ -44,6 +44,10 @@ pub struct Qos {
 /// QoS for state-like topics: the newest sample is what matters, a late joiner gets it at once.
 const LATEST: Qos = Qos { max_publishers: 2, max_subscribers: 8, history: 1, buffer: 4 };
 
+/// QoS for per-cycle telemetry: observers (`obqac demo`, tests, UIs) want every cycle, so a
+/// subscriber may fall up to 64 cycles (3.2 s at 20 Hz) behind before losing any.
+const EVERY_CYCLE: Qos = Qos { max_publishers: 2, max_subscribers: 8, history: 1, buffer: 64 };
+
 /// A named topic carrying samples of type `P`.
 #[derive(Debug)]
 pub struct Topic<P> {
@@ -85,7 +89,7 @@ pub const ROBOT_STATE: Topic<RobotState> = Topic::new("robot/state", LATEST);
 /// Velocity commands from `obqac-controller` (or a test) to `obqac-bridge`.
 pub const VELOCITY_COMMAND: Topic<VelocityCommand> = Topic::new("cmd/velocity", LATEST);
 /// Per-cycle status of `obqac-controller`.
-pub const CONTROLLER_STATUS: Topic<ControllerStatus> = Topic::new("controller/status", LATEST);
+pub const CONTROLLER_STATUS: Topic<ControllerStatus> = Topic::new("controller/status", EVERY_CYCLE);
 /// True pose of the fake Go1 (simulation only).
 pub const GROUND_TRUTH: Topic<GroundTruth> = Topic::new("sim/ground_truth", LATEST);
 

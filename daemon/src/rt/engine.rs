@@ -379,7 +379,7 @@ impl Engine {
                 t_computed_ns: t_done,
                 valid_until_ns: t_done + valid_for,
                 u: u.into(),
-                body_height_m: f64::NAN,
+                body_height_m: p_next[3],
                 hold: 0,
                 state: state as u8,
                 _pad: [0; 6],

@@ -169,8 +169,10 @@ mod tests {
             worst = worst.max(now - slot);
             t.advance(mono_ns());
         }
-        // 20 slots later the grid is exactly 20 periods on, whatever the lateness was
-        assert_eq!(t.next_ns(), start + 20 * period);
+        // the grid keeps its phase whatever the lateness was (a very late wake-up skips slots, it
+        // never shifts the grid)
+        assert!(t.next_ns() >= start + 20 * period);
+        assert_eq!((t.next_ns() - start) % period, 0, "the grid drifted");
         assert!(worst < 50 * period, "lateness {worst} ns");
     }
 }
