@@ -44,12 +44,7 @@ enum ConfigCommand {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    obqac_ipc::logging::init("warn");
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Sim(a) => cli::sim::run(a),

@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod logging;
 pub mod samples;
 pub mod sd_notify;
 pub mod services;

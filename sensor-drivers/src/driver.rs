@@ -333,9 +333,7 @@ pub fn stopped(flag: &AtomicBool) -> bool {
 
 /// Logging to stderr, level from `RUST_LOG` (default `info`).
 pub fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    obqac_ipc::logging::init("info");
 }
 
 #[cfg(test)]

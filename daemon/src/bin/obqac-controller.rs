@@ -34,12 +34,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    obqac_ipc::logging::init("info");
     let args = Args::parse();
     let prepared = match ConfigFile::load(&args.config)
         .map_err(anyhow::Error::from)

@@ -1,7 +1,7 @@
 //! `obqac-bridge`: velocity commands from iceoryx2 to the Go1's HighCmd, HighState back to
 //! `RobotState`. Prints `listening on ADDR` on stdout once it is ready.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
@@ -39,13 +39,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
+    obqac_ipc::logging::init("info");
 
     let file = load_or_default(args.config.as_deref())?;
     let ipc: IpcConfig = file.section("ipc")?;

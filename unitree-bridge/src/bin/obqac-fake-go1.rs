@@ -1,7 +1,7 @@
 //! `obqac-fake-go1`: a simulated Go1 sport service on UDP for tests and demos. Prints
 //! `listening on ADDR` on stdout once it is ready.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -57,13 +57,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let a = Args::parse();
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
+    obqac_ipc::logging::init("info");
     let file = load_or_default(a.config.as_deref())?;
     let ipc: IpcConfig = file.section("ipc")?;
     let mut cfg: FakeGo1Config = file.section("fake_go1")?;
