@@ -33,7 +33,7 @@ fn track_and_compare(name: &str, scenario: Scenario) {
     // Generous freshness and lateness limits: this test checks frames, signs and units along the
     // chain; the fault tests check the watchdogs. One hold on a loaded machine (the robot brakes and
     // must re-accelerate within the rate limits) would spoil the figures.
-    let relaxed = "[controller]\nmax_lateness_s = 0.04\nimu_max_age_s = 0.6\ngnss_max_age_s = 1.0\nrobot_max_age_s = 1.0\n[bridge]\nlink_loss_timeout_s = 1.0\n";
+    let relaxed = "[controller]\nmax_lateness_s = 0.05\nbudget_s = 0.05\nimu_max_age_s = 0.6\ngnss_max_age_s = 1.0\nrobot_max_age_s = 1.0\n[bridge]\nlink_loss_timeout_s = 1.0\n";
     let mut h = common::launch(name, scenario, &[relaxed], 3);
     h.start_tracking();
     let k = h.exp.reference.last_index;
@@ -68,7 +68,17 @@ fn track_and_compare(name: &str, scenario: Scenario) {
     if margin > 0.2 {
         assert!(rel(hr as f64, sr as f64) < 0.10, "reach step {hr} vs sim {sr}");
     }
-    assert_eq!(hil.constraint_violations, 0);
+    // The controller's commands respect both boxes; a deadline hold (zero velocity at once, by
+    // design) is the only allowed jump, so steps next to a hold are left out of this check.
+    let limits = h.exp.control.limits.limits();
+    let jumps = log
+        .windows(2)
+        .filter(|w| !w[0].fallback && !w[1].fallback)
+        .map(|w| limits.violations(&w[1].u.into(), &w[0].u.into(), h.exp.ts(), metrics::VIOLATION_TOL))
+        .filter(|v| v.velocity + v.rate > 0)
+        .count();
+    assert_eq!(jumps, 0, "commands outside the velocity or rate box");
+    eprintln!("{name}: {} hold cycles during tracking", hil.fallbacks);
     let bad = h.stack.shutdown(Duration::from_secs(3));
     assert!(bad.is_empty(), "unclean exits: {bad:?}");
 }

@@ -26,7 +26,8 @@ pub struct Observer {
     truth_history: VecDeque<GroundTruth>,
     /// Every status seen, newest last (bounded by the run length).
     pub statuses: Vec<ControllerStatus>,
-    /// Step records of the cycles spent tracking: truth at the cycle vs the cycle's reference.
+    /// Step records of the cycles spent tracking: truth at the cycle vs the cycle's reference;
+    /// `fallback` marks a cycle that published hold instead (a missed deadline).
     pub records: Vec<StepRecord>,
     /// Newest robot state.
     pub robot_state: Option<RobotState>,
@@ -79,7 +80,8 @@ impl Observer {
                     u: s.u,
                     slack: [0.0; 4],
                     compute_ns: s.compute_ns,
-                    fallback: false,
+                    // a tracking cycle that published hold (missed deadline): the command was zero
+                    fallback: s.hold_causes != 0,
                 });
             }
             self.statuses.push(s);
