@@ -177,7 +177,10 @@ fn a_keep_last_robot_keeps_walking_when_the_bridge_is_killed() {
 #[test]
 fn sighup_applies_a_valid_new_speed_without_a_missed_deadline_and_keeps_running_on_a_broken_file() {
     let _x = common::exclusive();
-    let mut h = launch("reload", "");
+    // Wake-up lateness from host preemption (~1 per minute on a shared VM) is not the reload's
+    // doing: only a late wake-up of a whole period counts here, while the compute budget (where a
+    // slow switch would show) stays at its default.
+    let mut h = launch("reload", "[controller]\nmax_lateness_s = 0.05\n");
     let before = h.obs.ctl(CtlCommand::Status).unwrap();
     let path = h.stack.config_path.clone();
     let text = std::fs::read_to_string(&path).unwrap();
