@@ -28,11 +28,14 @@ struct Daemon {
 }
 
 /// The test config: `extra` goes into `[controller]` (and may open further sections after it).
+/// Wake-up lateness is tolerated up to one period: host preemption on a shared 2-core VM makes
+/// ~10 ms late wake-ups a matter of seconds to minutes, and these tests check the loop's logic
+/// (the compute budget, overrun injection and the lateness rule have their own unit tests).
 fn base_config(prefix: &str, dir: &Path, extra: &str) -> String {
     let source = if extra.contains("pose_source") { "" } else { "pose_source = \"odometry\"\n" };
     format!(
         "[ipc]\nprefix = \"{prefix}\"\n[recorder]\ndir = \"{}\"\n[controller]\npriority = 0\n\
-         {source}robot_max_age_s = 0.1\nhealthy_before_resume_s = 0.2\n{extra}",
+         max_lateness_s = 0.05\n{source}robot_max_age_s = 0.1\nhealthy_before_resume_s = 0.2\n{extra}",
         dir.join("runs").display()
     )
 }
