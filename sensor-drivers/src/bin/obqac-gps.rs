@@ -109,11 +109,7 @@ fn main() -> anyhow::Result<()> {
                         status.last_valid_ns = fix.t_rx_ns;
                     }
                     if args.common.json {
-                        let _ = serde_json::to_writer(&mut out, &json::gnss_fix(&fix));
-                        let _ = out.write_all(b"\n");
-                        if live {
-                            let _ = out.flush();
-                        }
+                        json::write_line(&mut out, &json::gnss_fix(&fix), live);
                     }
                 });
             }

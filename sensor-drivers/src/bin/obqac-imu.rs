@@ -198,11 +198,7 @@ fn main() -> anyhow::Result<()> {
                         status.last_valid_ns = s.t_rx_ns;
                     }
                     if args.common.json {
-                        let _ = serde_json::to_writer(&mut out, &json::imu_sample(&s, src, tow));
-                        let _ = out.write_all(b"\n");
-                        if !replay {
-                            let _ = out.flush();
-                        }
+                        json::write_line(&mut out, &json::imu_sample(&s, src, tow), !replay);
                     }
                 });
             }
