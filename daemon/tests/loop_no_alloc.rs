@@ -1,19 +1,20 @@
-//! The loop body allocates nothing after start-up, counted by a global allocator that counts the
-//! allocator calls made on the loop's thread.
+//! The loop body makes no system allocator call after start-up, counted by a global allocator that
+//! counts the calls made on the loop's thread.
 //!
 //! Our part of the cycle (pose assembly, state machine, operator commands, anchored reference window,
 //! controller step, command/status/record, telemetry push, configuration switch) makes no allocator
-//! call at all. iceoryx2 0.10 itself allocates one small reference-counted loan state per published
-//! sample (`Publisher::loan_uninit` -> `ChunkMutSharedState::new`, freed on send): the full
-//! `RtLoop::run_cycle` therefore makes exactly one malloc/free pair per publish (command + status),
-//! which glibc serves from the thread's tcache without a lock. The second test pins that number, so
-//! any allocation added to the loop fails it.
+//! call at all (second test, plain allocator). iceoryx2 0.10 itself allocates one small
+//! reference-counted loan state per published sample (`Publisher::loan_uninit` ->
+//! `ChunkMutSharedState::new`, freed on send); the daemon's [`PoolAllocator`] serves those from its
+//! pre-faulted pool, so the full `RtLoop::run_cycle` (first test, the daemon's allocator in front of
+//! the counting one) reaches the system allocator zero times per cycle.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::Arc;
 use std::time::Duration;
 
+use obqac::rt::pool_alloc::{self, PoolAllocator};
 use obqac::rt::prepared::Prepared;
 use obqac::rt::runtime::{Handover, Ports, RtLoop};
 use obqac::rt::telemetry::{self, Shared};
@@ -59,8 +60,10 @@ unsafe impl GlobalAlloc for Counting {
     }
 }
 
+/// The daemon's allocator, in front of the counting one: what reaches `Counting` is what the daemon
+/// would ask of the system allocator.
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: PoolAllocator<Counting> = PoolAllocator::new(Counting);
 
 fn counted<R>(f: impl FnOnce() -> R) -> (R, u64) {
     COUNT.with(|n| n.set(0));
@@ -77,7 +80,7 @@ fn prepared(text: &str, generation: u64) -> Box<Prepared> {
 }
 
 #[test]
-fn the_full_loop_cycle_allocates_only_iceoryx2s_loan_state() {
+fn the_full_loop_cycle_never_reaches_the_system_allocator() {
     let ipc = IpcConfig { prefix: format!("t_noalloc_{}", std::process::id()) };
     let text = format!(
         "[ipc]\nprefix = \"{}\"\n[controller]\npose_source = \"odometry\"\npriority = 0\n\
@@ -89,6 +92,8 @@ fn the_full_loop_cycle_allocates_only_iceoryx2s_loan_state() {
     let (mut to_loop, incoming) = rtrb::RingBuffer::new(2);
     let (retired, mut from_loop) = rtrb::RingBuffer::new(4);
     let ports = Ports::open(&ipc).unwrap();
+    // what `runtime::spawn` does on the loop thread once the ports are open
+    pool_alloc::serve_this_thread();
     let mut rt = RtLoop::new(
         ports,
         prepared(&text, 1),
@@ -144,17 +149,21 @@ fn the_full_loop_cycle_allocates_only_iceoryx2s_loan_state() {
         })
     };
     let _ = ask(&mut rt, CtlCommand::Status, &mut cycle);
+    // slots held by the test's own set-up on this thread (its node and ports)
+    let slots = pool_alloc::slots_in_use();
 
-    // iceoryx2's per-loan state: one malloc + one free per published sample, two samples per cycle
-    const PER_CYCLE: u64 = 2 * 2;
+    // iceoryx2 still loans two records per cycle, but from the pool
+    const PER_CYCLE: u64 = 0;
     // idle cycles with fresh inputs
     for _ in 0..20 {
         publish(0.0);
         assert_eq!(cycle(&mut rt), PER_CYCLE, "an idle cycle allocated");
     }
-    // an operator request served inside the cycle (a new client's connection allocates in iceoryx2)
-    let (reply, _) = ask(&mut rt, CtlCommand::Start, &mut cycle);
+    // an operator request from a new client, served inside the cycle (iceoryx2 allocates for the
+    // new connection, from the pool)
+    let (reply, n) = ask(&mut rt, CtlCommand::Start, &mut cycle);
     assert_eq!(reply.outcome, 0);
+    assert_eq!(n, 0, "a new operator connection reached the system allocator");
     assert_eq!(rt.engine.state(), ControllerState::Tracking);
     // tracking cycles: pose assembly, anchored window, controller step, publish, telemetry
     for i in 0..50 {
@@ -181,6 +190,7 @@ fn the_full_loop_cycle_allocates_only_iceoryx2s_loan_state() {
     let t = mono_ns();
     let (_, n) = counted(|| rt.run_cycle(t));
     assert_eq!(n, PER_CYCLE);
+    assert!(pool_alloc::slots_in_use() <= slots + 1, "loan records were not returned to the pool");
 }
 
 #[test]

@@ -22,6 +22,11 @@ use obqac::rt::telemetry::{self, Shared};
 use obqac_ipc::ConfigFile;
 use obqac_ipc::sd_notify::SdNotify;
 
+/// The loop thread's small allocations (iceoryx2's loan records) come from a fixed pool.
+#[global_allocator]
+static ALLOCATOR: obqac::rt::pool_alloc::PoolAllocator =
+    obqac::rt::pool_alloc::PoolAllocator::new(std::alloc::System);
+
 #[derive(Parser, Debug)]
 #[command(name = "obqac-controller", version, about = "OBQAC real-time path-tracking daemon")]
 struct Args {

@@ -63,6 +63,7 @@ pub struct Supervisor {
     suppressed_deadlines: u64,
     last_flush_ns: u64,
     last_cycle_t_ns: u64,
+    pool_fallbacks: u64,
 }
 
 impl Supervisor {
@@ -93,6 +94,7 @@ impl Supervisor {
             suppressed_deadlines: 0,
             last_flush_ns: 0,
             last_cycle_t_ns: 0,
+            pool_fallbacks: 0,
         }
     }
 
@@ -183,6 +185,14 @@ impl Supervisor {
             {
                 tracing::warn!("{} more deadline misses in the last second", self.suppressed_deadlines);
                 self.suppressed_deadlines = 0;
+            }
+            let fallbacks = super::pool_alloc::fallbacks();
+            if fallbacks > self.pool_fallbacks {
+                tracing::warn!(
+                    "loop thread: {} allocations went past the pool to the system allocator",
+                    fallbacks - self.pool_fallbacks
+                );
+                self.pool_fallbacks = fallbacks;
             }
         }
     }

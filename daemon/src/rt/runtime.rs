@@ -3,7 +3,9 @@
 //! runs the [`Engine`] once per slot, publishes the command and the status, answers operator
 //! requests, feeds the systemd watchdog and hands records to the non-RT thread.
 //!
-//! Nothing here allocates, locks or formats after start-up: inputs are copied out of shared memory,
+//! Nothing here calls the system allocator, locks or formats after start-up: inputs are copied out
+//! of shared memory, iceoryx2's own small loan records come from a pre-faulted pool
+//! ([`super::pool_alloc`]),
 //! new configurations arrive through an SPSC ring and the old ones leave through another (so they
 //! are dropped on the non-RT thread), records leave through the telemetry ring.
 
@@ -203,6 +205,8 @@ pub fn spawn(
         let (core, priority) = (c.core, c.priority);
         let rt = RtLoop::new(ports, prepared, telemetry, shared, handover, SdNotify::from_env());
         let setup = setup_realtime(core, priority);
+        // From here on iceoryx2's per-sample loan records come from the pre-faulted pool.
+        super::pool_alloc::serve_this_thread();
         let _ = ready.send(Ok(setup));
         rt.run();
     })
