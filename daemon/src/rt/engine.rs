@@ -68,6 +68,33 @@ pub fn anchored_window(
     }
 }
 
+/// Where to resume on a new path: the reference nearest the robot (by position) within lap `lap`
+/// of the new reference, so that a changed path or speed neither skips nor repeats laps and the
+/// robot does not chase a reference that a kept index would put somewhere else. Ties go to the
+/// earlier index. Allocates nothing.
+pub fn resume_index(
+    reference: &Reference,
+    anchor: Option<&AnchorTransform>,
+    lap: u32,
+    q: &[f64; 4],
+) -> usize {
+    let last = reference.last_index;
+    let start = ((lap as f64 * reference.steps_per_lap).round() as usize).min(last);
+    let end = (((lap + 1) as f64 * reference.steps_per_lap).round() as usize).clamp(start, last);
+    if !(q[1].is_finite() && q[2].is_finite()) {
+        return start;
+    }
+    let mut best = (f64::INFINITY, start);
+    for (i, p) in reference.poses().iter().enumerate().take(end + 1).skip(start) {
+        let p = anchor.map_or(*p, |a| a.apply(p));
+        let d = (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+        if d < best.0 {
+            best = (d, i);
+        }
+    }
+    best.1
+}
+
 /// The newest stamps of the inputs, for the record.
 fn input_seqs(i: &Inputs) -> [u64; 3] {
     [i.gnss.map_or(0, |s| s.seq), i.imu.map_or(0, |s| s.seq), i.robot.map_or(0, |s| s.seq)]
@@ -92,6 +119,8 @@ pub struct Engine {
     u_prev: Control,
     anchor_pose: [f64; 4],
     anchor: Option<AnchorTransform>,
+    /// After a reload changed the path mid-run: the lap to look for the resume index in.
+    remap_lap: Option<u32>,
     /// Newest inputs.
     pub inputs: Inputs,
     pose: Pose,
@@ -118,6 +147,7 @@ impl Engine {
             u_prev: Control::zeros(),
             anchor_pose: [f64::NAN; 4],
             anchor: None,
+            remap_lap: None,
             inputs: Inputs::default(),
             pose: Pose {
                 q: [f64::NAN; 4],
@@ -175,9 +205,15 @@ impl Engine {
     }
 
     /// Switches to a new configuration at a cycle boundary; returns the old one (to be dropped off
-    /// the real-time thread). A changed path while tracking puts the loop into hold.
+    /// the real-time thread). A changed path while tracking puts the loop into hold; the next
+    /// resume continues from the new path's reference nearest the robot ([`resume_index`]).
     pub fn swap_prepared(&mut self, new: Box<Prepared>) -> Box<Prepared> {
         let path_changed = new.cfg.setup.path != self.prepared.cfg.setup.path;
+        if path_changed && self.sm.state() != ControllerState::Idle {
+            let lap = self.prepared.reference.lap(self.k);
+            // a second reload before the resume keeps the lap of the index still in use
+            self.remap_lap.get_or_insert(lap);
+        }
         let old = std::mem::replace(&mut self.prepared, new);
         self.sm.set_config(self.prepared.state);
         self.prepared.controller.reset();
@@ -203,6 +239,7 @@ impl Engine {
     fn apply_actions(&mut self, a: Actions) {
         if a.begin {
             self.k = 0;
+            self.remap_lap = None;
             self.anchor_pose = match self.prepared.cfg.setup.path.anchor {
                 Anchor::StartPose => self.pose.q,
                 Anchor::Absolute => [f64::NAN; 4],
@@ -210,6 +247,12 @@ impl Engine {
             self.anchor = (self.prepared.cfg.setup.path.anchor == Anchor::StartPose)
                 .then(|| AnchorTransform::new(&self.prepared.reference, &self.pose.q));
             self.pending_flags |= flags::BEGIN;
+        }
+        if a.resume
+            && let Some(lap) = self.remap_lap.take()
+        {
+            let p = &*self.prepared;
+            self.k = resume_index(&p.reference, self.anchor.as_ref(), lap, &self.pose.q);
         }
         if a.begin || a.resume {
             self.prepared.controller.reset();
