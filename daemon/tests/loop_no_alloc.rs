@@ -14,10 +14,10 @@ use std::cell::Cell;
 use std::sync::Arc;
 use std::time::Duration;
 
-use obqac::rt::pool_alloc::{self, PoolAllocator};
 use obqac::rt::prepared::Prepared;
 use obqac::rt::runtime::{Handover, Ports, RtLoop};
 use obqac::rt::telemetry::{self, Shared};
+use obqac_ipc::pool_alloc::{self, PoolAllocator};
 use obqac_ipc::sd_notify::SdNotify;
 use obqac_ipc::services::{ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{

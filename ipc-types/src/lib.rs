@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod logging;
+pub mod pool_alloc;
 pub mod samples;
 pub mod sd_notify;
 pub mod services;

@@ -24,8 +24,8 @@ use obqac_ipc::sd_notify::SdNotify;
 
 /// The loop thread's small allocations (iceoryx2's loan records) come from a fixed pool.
 #[global_allocator]
-static ALLOCATOR: obqac::rt::pool_alloc::PoolAllocator =
-    obqac::rt::pool_alloc::PoolAllocator::new(std::alloc::System);
+static ALLOCATOR: obqac_ipc::pool_alloc::PoolAllocator =
+    obqac_ipc::pool_alloc::PoolAllocator::new(std::alloc::System);
 
 #[derive(Parser, Debug)]
 #[command(name = "obqac-controller", version, about = "OBQAC real-time path-tracking daemon")]

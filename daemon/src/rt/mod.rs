@@ -10,7 +10,6 @@
 
 pub mod engine;
 pub mod loop_timer;
-pub mod pool_alloc;
 pub mod pose;
 pub mod prepared;
 pub mod recorder;

@@ -186,7 +186,7 @@ impl Supervisor {
                 tracing::warn!("{} more deadline misses in the last second", self.suppressed_deadlines);
                 self.suppressed_deadlines = 0;
             }
-            let fallbacks = super::pool_alloc::fallbacks();
+            let fallbacks = obqac_ipc::pool_alloc::fallbacks();
             if fallbacks > self.pool_fallbacks {
                 tracing::warn!(
                     "loop thread: {} allocations went past the pool to the system allocator",

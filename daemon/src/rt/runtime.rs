@@ -5,7 +5,7 @@
 //!
 //! Nothing here calls the system allocator, locks or formats after start-up: inputs are copied out
 //! of shared memory, iceoryx2's own small loan records come from a pre-faulted pool
-//! ([`super::pool_alloc`]),
+//! ([`obqac_ipc::pool_alloc`]),
 //! new configurations arrive through an SPSC ring and the old ones leave through another (so they
 //! are dropped on the non-RT thread), records leave through the telemetry ring.
 
@@ -206,7 +206,7 @@ pub fn spawn(
         let rt = RtLoop::new(ports, prepared, telemetry, shared, handover, SdNotify::from_env());
         let setup = setup_realtime(core, priority);
         // From here on iceoryx2's per-sample loan records come from the pre-faulted pool.
-        super::pool_alloc::serve_this_thread();
+        obqac_ipc::pool_alloc::serve_this_thread();
         let _ = ready.send(Ok(setup));
         rt.run();
     })

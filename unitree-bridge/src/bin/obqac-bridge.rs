@@ -12,6 +12,11 @@ use obqac_ipc::{IpcConfig, Validate, config::load_or_default};
 use obqac_unitree::bridge::{BridgeConfig, RunOptions, measure, run};
 use obqac_unitree::rt;
 
+/// The real-time thread's small allocations (iceoryx2's loan records) come from a fixed pool.
+#[global_allocator]
+static ALLOCATOR: obqac_ipc::pool_alloc::PoolAllocator =
+    obqac_ipc::pool_alloc::PoolAllocator::new(std::alloc::System);
+
 /// Bridge between the obqac controller (iceoryx2) and a Unitree Go1 (high-level UDP).
 #[derive(Debug, Parser)]
 #[command(version)]
@@ -80,6 +85,8 @@ fn main() -> anyhow::Result<()> {
         let _ = out.flush();
     })?;
     source_stop.store(true, Ordering::Relaxed);
+    // start-up, connections and log lines; the steady state adds none (measured: 89 after 5 s and 12 s)
+    tracing::info!("real-time thread: {} allocations outside the pool", obqac_ipc::pool_alloc::fallbacks());
     if let Some(h) = source {
         let _ = h.join();
     }

@@ -105,6 +105,9 @@ pub fn run(
         .map_err(|source| RunError::Bind { addr: cfg.bind_addr.clone(), source })?;
     socket.set_nonblocking(true).map_err(|source| RunError::Os { what: "set_nonblocking", source })?;
     let local = socket.local_addr().map_err(|source| RunError::Os { what: "local_addr", source })?;
+    // From here on iceoryx2's per-sample loan records come from the pre-faulted pool (when the
+    // process installed `obqac_ipc::pool_alloc::PoolAllocator`).
+    obqac_ipc::pool_alloc::serve_this_thread();
 
     let period = cfg.period_ns();
     let timeout_ns = (cfg.command_timeout_s * 1e9) as u64;

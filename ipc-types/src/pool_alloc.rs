@@ -1,7 +1,8 @@
-//! The global allocator of the controller daemon: the loop thread's small allocations come from a
-//! fixed, pre-faulted pool instead of the system allocator.
+//! The global allocator of the stack's real-time processes (the controller daemon, the bridge): the
+//! real-time thread's small allocations come from a fixed, pre-faulted pool instead of the system
+//! allocator.
 //!
-//! Why: our code allocates nothing on the loop thread, but iceoryx2 0.10 allocates one small
+//! Why: our code allocates nothing on the controller's loop thread, but iceoryx2 0.10 allocates one small
 //! reference-counted loan record per published sample (`Publisher::loan_uninit` ->
 //! `ChunkMutSharedState::new`, freed on send) and per response. A system allocator may take a lock,
 //! grow the heap or fault a page; the pool cannot: a slot is taken and given back with one atomic
@@ -43,7 +44,8 @@ thread_local! {
 }
 
 /// Makes the calling thread's small allocations come from the pool (call once, at start-up, on
-/// the loop thread). The first call writes every page of the pool so that no slot faults later.
+/// the real-time thread, once its ports are open). The first call writes every page of the pool so
+/// that no slot faults later.
 pub fn serve_this_thread() {
     PREFAULT.call_once(|| {
         let base = ARENA.0.get().cast::<u8>();
