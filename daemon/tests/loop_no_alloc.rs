@@ -19,9 +19,9 @@ use obqac::rt::runtime::{Handover, Ports, RtLoop};
 use obqac::rt::telemetry::{self, Shared};
 use obqac_ipc::pool_alloc::{self, PoolAllocator};
 use obqac_ipc::sd_notify::SdNotify;
-use obqac_ipc::services::{ROBOT_STATE, VELOCITY_COMMAND};
+use obqac_ipc::services::{CONTROLLER_STATUS, GNSS_FIX, ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{
-    ConfigFile, ControllerState, CtlClient, CtlCommand, IpcConfig, RobotState, TopicPublisher,
+    ConfigFile, ControllerState, CtlClient, CtlCommand, GnssFix, IpcConfig, RobotState, TopicPublisher,
     TopicSubscriber, create_node, mono_ns,
 };
 
@@ -172,6 +172,34 @@ fn the_full_loop_cycle_never_reaches_the_system_allocator() {
     }
     let cmd = commands.latest().unwrap().unwrap();
     assert_eq!((cmd.hold, ControllerState::from_u8(cmd.state)), (0, ControllerState::Tracking));
+    // peers joining mid-run, as another process would: an observer of the status and a restarted
+    // GNSS driver; the loop's side of the new connections is made inside its cycles
+    std::thread::scope(|s| {
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let ipc = &ipc;
+        s.spawn(move || {
+            let node = create_node(ipc, "t_peers").unwrap();
+            let status = TopicSubscriber::new(&node, CONTROLLER_STATUS).unwrap();
+            let gnss = TopicPublisher::new(&node, GNSS_FIX).unwrap();
+            gnss.publish(GnssFix::default()).unwrap();
+            ready_tx.send(()).unwrap();
+            let _ = done_rx.recv();
+            drop((status, gnss));
+        });
+        ready_rx.recv().unwrap();
+        for i in 0..20 {
+            publish(0.05);
+            let n = cycle(&mut rt);
+            assert_eq!(
+                n,
+                PER_CYCLE,
+                "cycle {i} after peers joined allocated (largest past the pool: {} B)",
+                pool_alloc::largest_fallback_bytes()
+            );
+        }
+        done_tx.send(()).unwrap();
+    });
     // a configuration switch at the cycle boundary (the box was built off the loop)
     assert!(to_loop.push(prepared(&text.replace("[path]", "[obqac]\nk = 0.95\n[path]"), 2)).is_ok());
     publish(0.05);

@@ -18,10 +18,12 @@ use std::cell::{Cell, UnsafeCell};
 use std::sync::Once;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Bytes per slot; also the largest alignment served. iceoryx2 0.10 allocates ~50 bytes per loan
-/// and 328 bytes when a new request-response client connects.
-pub const SLOT_BYTES: usize = 512;
-/// Slots in the pool: two bitmap words. A cycle holds at most a few records at once.
+/// Bytes per slot; also the largest alignment served. iceoryx2 0.10 allocates ~50 bytes per loan,
+/// 328 bytes when a new request-response client connects and 960 bytes when a new peer joins a
+/// publish-subscribe service; a page per slot leaves room for what other versions may need.
+pub const SLOT_BYTES: usize = 4096;
+/// Slots in the pool (two bitmap words, 512 KiB): a cycle holds a few records at once, and each
+/// connection to a peer keeps a few for its lifetime.
 pub const SLOTS: usize = 128;
 
 const WORDS: usize = SLOTS / 64;
@@ -265,12 +267,13 @@ mod tests {
                 for i in 0..64 {
                     p.add(i).write(i as u8);
                 }
-                let same = POOL.realloc(p, l, 200);
+                let (inside, outside) = (SLOT_BYTES / 2, 2 * SLOT_BYTES);
+                let same = POOL.realloc(p, l, inside);
                 assert_eq!(same, p, "growing inside the slot keeps the block");
-                let moved = POOL.realloc(same, Layout::from_size_align(200, 8).unwrap(), 4000);
+                let moved = POOL.realloc(same, Layout::from_size_align(inside, 8).unwrap(), outside);
                 assert!(slot_of(moved).is_none());
                 assert!((0..64).all(|i| *moved.add(i) == i as u8));
-                POOL.dealloc(moved, Layout::from_size_align(4000, 8).unwrap());
+                POOL.dealloc(moved, Layout::from_size_align(outside, 8).unwrap());
             }
         });
     }

@@ -189,8 +189,10 @@ impl Supervisor {
             let fallbacks = obqac_ipc::pool_alloc::fallbacks();
             if fallbacks > self.pool_fallbacks {
                 tracing::warn!(
-                    "loop thread: {} allocations went past the pool to the system allocator",
-                    fallbacks - self.pool_fallbacks
+                    "loop thread: {} allocations went past the pool to the system allocator \
+                     (largest so far {} B)",
+                    fallbacks - self.pool_fallbacks,
+                    obqac_ipc::pool_alloc::largest_fallback_bytes()
                 );
                 self.pool_fallbacks = fallbacks;
             }

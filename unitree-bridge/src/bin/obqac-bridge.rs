@@ -85,7 +85,7 @@ fn main() -> anyhow::Result<()> {
         let _ = out.flush();
     })?;
     source_stop.store(true, Ordering::Relaxed);
-    // start-up, connections and log lines; the steady state adds none (measured: 89 after 5 s and 12 s)
+    // start-up, connections and log lines; the steady state adds none (measured: 18 after 5 s and 12 s)
     tracing::info!("real-time thread: {} allocations outside the pool", obqac_ipc::pool_alloc::fallbacks());
     if let Some(h) = source {
         let _ = h.join();
