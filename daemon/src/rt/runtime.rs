@@ -205,9 +205,10 @@ pub fn spawn(
         let (core, priority) = (c.core, c.priority);
         let rt = RtLoop::new(ports, prepared, telemetry, shared, handover, SdNotify::from_env());
         let setup = setup_realtime(core, priority);
-        // From here on iceoryx2's per-sample loan records come from the pre-faulted pool.
-        obqac_ipc::pool_alloc::serve_this_thread();
         let _ = ready.send(Ok(setup));
+        // From here on iceoryx2's per-sample loan records come from the pre-faulted pool (after
+        // the hand-over message: the channel allocates its block once, off the pool).
+        obqac_ipc::pool_alloc::serve_this_thread();
         rt.run();
     })
 }
