@@ -39,6 +39,8 @@ pub enum Units {
     /// `d_s0`, and one missing or extra `Ts` in any one term all stay between -564 and -519 or far
     /// off. Only an unrelated `V_M = sqrt(3)` m/s in the denominator of eq. 18 alone hits -542, which
     /// is a coincidence, not a reading. The printed `N_reach = 1637` is `178 + 849 + 1152 - 542`.
+    /// The test `no_reading_in_the_searched_family_gives_the_printed_n_t` checks 36,864 of these
+    /// readings.
     Paper,
 }
 
@@ -228,6 +230,40 @@ mod tests {
         assert!(close(r.n_reach, 2179.0 + r.n_t, 1e-9));
         // The printed N_reach = 1637 is the printed counts' sum: 178 + 849 + 1152 - 542.
         assert_eq!(178 + 849 + 1152 - 542, 1637);
+    }
+
+    /// The claim of [`Units::Paper`], checked: over a family of readings of eqs. 14-18 with the
+    /// slip (the rounding of each count and of each sum's bound chosen independently, three closed
+    /// forms of each sum, `d_s0` or `e_0`, `V_M` over x, y or x, y, z in the denominator), no
+    /// reading comes within one step of the printed `N_t = -542`.
+    #[test]
+    fn no_reading_in_the_searched_family_gives_the_printed_n_t() {
+        let (ts, pi) = (0.05, PI);
+        let a = 0.25 * 2f64.sqrt() * ts; // the slip
+        let raw = [
+            (1.0 + 8.0 * pi / (ts * ts * pi / 2.0 * ts)).sqrt() / 2.0 - 1.0,
+            0.75 / (ts * a),
+            (1.25 * 2f64.sqrt() - 0.75) / (ts * a),
+        ];
+        let rounding: [fn(f64) -> f64; 4] = [|x| x, f64::ceil, f64::floor, f64::round];
+        let forms: [fn(f64) -> f64; 3] = [|n| n * (n + 1.0) / 2.0, |n| n * (n - 1.0) / 2.0, |n| n * n / 2.0];
+        let mut nearest = f64::INFINITY;
+        // one rounding for N_U, and one each for the linear and the quadratic part of both sums
+        for code in 0..4usize.pow(5) {
+            let r = |i: usize| rounding[(code >> (2 * i)) & 3];
+            for (f1, f2) in forms.iter().flat_map(|&f| forms.iter().map(move |&g| (f, g))) {
+                for d0 in [3.0, (9.0 + pi * pi).sqrt()] {
+                    for vm in [1.25 * 2f64.sqrt(), 1.25 * 3f64.sqrt()] {
+                        let num = d0
+                            + r(0)(raw[0]) * ts * 0.75
+                            + ts * (r(1)(raw[1]) * 0.75 - ts * a * f1(r(2)(raw[1])))
+                            - ts * (r(3)(raw[2]) * 0.75 + ts * a * f2(r(4)(raw[2])));
+                        nearest = nearest.min((num / (ts * vm) + 542.0).abs());
+                    }
+                }
+            }
+        }
+        assert!(nearest > 1.0, "a reading gives N_t within {nearest} of -542");
     }
 
     #[test]
