@@ -1,9 +1,12 @@
 //! Command-line pieces both drivers share.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use obqac_ipc::config::{ConfigFile, load_or_default};
+
+use crate::config::Backoff;
+use crate::driver::{Replay, Source};
 
 /// Flags common to `obqac-gps` and `obqac-imu`.
 #[derive(Debug, Clone, clap::Args)]
@@ -44,6 +47,18 @@ impl DriverArgs {
     /// Loads the configuration file (or defaults).
     pub fn load(&self) -> anyhow::Result<ConfigFile> {
         load_or_default(self.config.as_deref()).context("loading configuration")
+    }
+
+    /// The byte source: the `--replay` file, else the serial device (opened lazily, reopened with
+    /// `backoff`).
+    pub fn open_source(&self, device: &Path, baud: u32, backoff: Backoff) -> anyhow::Result<Source> {
+        Ok(match &self.replay {
+            Some(path) => Source::Replay(
+                Replay::open(path, self.realtime, baud)
+                    .with_context(|| format!("opening replay file {}", path.display()))?,
+            ),
+            None => Source::serial(device, baud, backoff),
+        })
     }
 
     /// True when samples go to iceoryx2.

@@ -11,7 +11,7 @@ use obqac_ipc::{DriverKind, IpcConfig, TopicPublisher, create_node, mono_ns};
 use obqac_sensors::cli::{DriverArgs, parse_datum};
 use obqac_sensors::config::GpsConfig;
 use obqac_sensors::driver::{
-    Latency, Replay, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
+    Latency, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
 };
 use obqac_sensors::gps::GpsDecoder;
 use obqac_sensors::json;
@@ -54,13 +54,7 @@ fn main() -> anyhow::Result<()> {
     }
 
     let stop = stop_flag()?;
-    let mut source = match &args.common.replay {
-        Some(path) => Source::Replay(
-            Replay::open(path, args.common.realtime, cfg.baud)
-                .with_context(|| format!("opening replay file {}", path.display()))?,
-        ),
-        None => Source::serial(&cfg.device, cfg.baud, cfg.backoff()),
-    };
+    let mut source = args.common.open_source(&cfg.device, cfg.baud, cfg.backoff())?;
     let ipc_ports = if args.common.publishes() {
         let node = create_node(&ipc, "obqac_gps")?;
         let fixes = TopicPublisher::new(&node, GNSS_FIX)?;

@@ -14,7 +14,7 @@ use obqac_ipc::{DriverKind, IpcConfig, NEVER, TopicPublisher, create_node, mono_
 use obqac_sensors::cli::DriverArgs;
 use obqac_sensors::config::ImuConfig;
 use obqac_sensors::driver::{
-    Latency, Replay, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
+    Latency, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
 };
 use obqac_sensors::imu::{ImuDecoder, ImuEvent};
 use obqac_sensors::json;
@@ -118,13 +118,7 @@ fn main() -> anyhow::Result<()> {
 
     let stop = stop_flag()?;
     let replay = args.common.replay.is_some();
-    let mut source = match &args.common.replay {
-        Some(path) => Source::Replay(
-            Replay::open(path, args.common.realtime, cfg.baud)
-                .with_context(|| format!("opening replay file {}", path.display()))?,
-        ),
-        None => Source::serial(&cfg.device, cfg.baud, cfg.backoff()),
-    };
+    let mut source = args.common.open_source(&cfg.device, cfg.baud, cfg.backoff())?;
     let ipc_ports = if args.common.publishes() {
         let node = create_node(&ipc, "obqac_imu")?;
         let samples = TopicPublisher::new(&node, IMU_SAMPLE)?;
