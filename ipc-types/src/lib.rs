@@ -1,6 +1,7 @@
 //! Shared vocabulary of the obqac processes: the samples they exchange over iceoryx2, the services
-//! those samples travel on, the monotonic clock they are stamped with, and the loader of the one
-//! configuration file the whole stack shares.
+//! those samples travel on, the monotonic clock they are stamped with, the loader of the one
+//! configuration file the whole stack shares, and the pool allocator that keeps iceoryx2's small
+//! allocations off the system allocator on the real-time threads.
 
 #![warn(missing_docs)]
 
