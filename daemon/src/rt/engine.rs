@@ -71,7 +71,8 @@ pub fn anchored_window(
 /// Where to resume on a new path: the reference nearest the robot (by position) within lap `lap`
 /// of the new reference, so that a changed path or speed neither skips nor repeats laps and the
 /// robot does not chase a reference that a kept index would put somewhere else. Ties go to the
-/// earlier index. Allocates nothing.
+/// earlier index. Allocates nothing; scans one lap's references once, in the resume cycle (a few
+/// microseconds per thousand references).
 pub fn resume_index(
     reference: &Reference,
     anchor: Option<&AnchorTransform>,
