@@ -169,21 +169,27 @@ unsafe impl<A: GlobalAlloc> GlobalAlloc for PoolAllocator<A> {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if slot_of(ptr).is_some() && new_size <= SLOT_BYTES {
-            return ptr;
-        }
-        if slot_of(ptr).is_none() && !served() {
+        let Some(slot) = slot_of(ptr) else {
+            // The inner allocator's block stays with it (it may grow in place).
+            if served() {
+                FALLBACKS.fetch_add(1, Ordering::Relaxed);
+                FALLBACK_MAX_BYTES.fetch_max(new_size as u64, Ordering::Relaxed);
+            }
             // SAFETY: the inner allocator's block, forwarded unchanged.
             return unsafe { self.inner.realloc(ptr, layout, new_size) };
+        };
+        if new_size <= SLOT_BYTES {
+            return ptr;
         }
+        // A pool block growing out of its slot: move it.
         // SAFETY: `new_size` with the old alignment is a valid layout (the caller guarantees it).
         let new_layout = unsafe { Layout::from_size_align_unchecked(new_size, layout.align()) };
-        // SAFETY: a fresh block of the new layout; both blocks are valid for the copied length.
+        // SAFETY: a fresh block of the new layout; both are valid for the old, smaller length.
         unsafe {
             let new = self.alloc(new_layout);
             if !new.is_null() {
-                std::ptr::copy_nonoverlapping(ptr, new, layout.size().min(new_size));
-                self.dealloc(ptr, layout);
+                std::ptr::copy_nonoverlapping(ptr, new, layout.size());
+                give(slot);
             }
             new
         }
