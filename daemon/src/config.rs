@@ -98,6 +98,10 @@ pub struct ControllerConfig {
     pub auto_resume: bool,
     /// A command is valid this long after it was computed, s (default `2 * period_s`).
     pub command_valid_for_s: Option<f64>,
+    /// A gap between two cycles longer than this (the loop was stopped, swapped out or frozen)
+    /// latches a `stall` hold that only an operator resume leaves, s (default: the longest
+    /// freshness limit of the inputs the pose uses).
+    pub max_stall_s: Option<f64>,
     /// Debug: busy-wait this long inside every controller step (overrun injection), s.
     pub debug_extra_compute_s: f64,
 }
@@ -123,6 +127,7 @@ impl Default for ControllerConfig {
             healthy_before_resume_s: 0.5,
             auto_resume: false,
             command_valid_for_s: None,
+            max_stall_s: None,
             debug_extra_compute_s: 0.0,
         }
     }
@@ -137,6 +142,23 @@ impl ControllerConfig {
     /// How long a command stays valid, s.
     pub fn command_valid_for(&self) -> f64 {
         self.command_valid_for_s.unwrap_or(2.0 * self.period_s)
+    }
+
+    /// The longest freshness limit of the inputs the pose uses, s: a loop that stalled longer
+    /// than this would have judged one of them stale, had it been awake.
+    pub fn input_freshness_limit(&self) -> f64 {
+        match self.pose_source {
+            PoseSource::Odometry => self.robot_max_age_s,
+            PoseSource::GnssImu => {
+                let robot = if self.require_robot_state { self.robot_max_age_s } else { 0.0 };
+                self.gnss_max_age_s.max(self.imu_max_age_s).max(robot)
+            }
+        }
+    }
+
+    /// The stall limit, s.
+    pub fn max_stall(&self) -> f64 {
+        self.max_stall_s.unwrap_or_else(|| self.input_freshness_limit())
     }
 }
 
@@ -178,6 +200,9 @@ impl Validate for ControllerConfig {
         check_range("controller.healthy_before_resume_s", self.healthy_before_resume_s, 0.0, 60.0)?;
         if let Some(v) = self.command_valid_for_s {
             check_positive("controller.command_valid_for_s", v, 1.0)?;
+        }
+        if let Some(v) = self.max_stall_s {
+            check_range("controller.max_stall_s", v, self.max_lateness_s, 10.0)?;
         }
         check_range("controller.debug_extra_compute_s", self.debug_extra_compute_s, 0.0, 1.0)?;
         Ok(())

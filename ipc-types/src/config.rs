@@ -55,6 +55,42 @@ pub enum ConfigError {
     /// A section name that the stack does not know.
     #[error("unknown section [{0}] (known sections: {known})", known = SECTIONS.join(", "))]
     UnknownSection(String),
+    /// A plain `key = value` at the top of the file, outside every section.
+    #[error(
+        "{origin}: `{key}` is a top-level key; every key belongs to a section ({known})",
+        known = SECTIONS.join(", ")
+    )]
+    TopLevelKey {
+        /// File.
+        origin: String,
+        /// The key.
+        key: String,
+    },
+    /// The file is larger than [`MAX_CONFIG_BYTES`].
+    #[error("config file {path}: larger than the limit of {limit} bytes")]
+    TooLarge {
+        /// File path.
+        path: PathBuf,
+        /// [`MAX_CONFIG_BYTES`].
+        limit: u64,
+    },
+    /// A key the file does not set has a default that does not fit the keys it does set.
+    #[error(
+        "{key} = {value} is its default (the file does not set it), which does not fit the keys set in \
+         [{section}] ({set}): {allowed}; set {key} to a value that fits"
+    )]
+    DefaultInvalid {
+        /// Dotted key whose default does not fit.
+        key: String,
+        /// The default value.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+        /// The section.
+        section: String,
+        /// The keys the file sets in that section, with their values.
+        set: String,
+    },
     /// A value outside its allowed range.
     #[error("{key} = {value}: {allowed}")]
     Invalid {
@@ -67,10 +103,31 @@ pub enum ConfigError {
     },
 }
 
+/// The largest configuration file read, bytes.
+pub const MAX_CONFIG_BYTES: u64 = 1024 * 1024;
+
+/// Values and parser messages are echoed at most this long (a huge value is cut, not repeated).
+const MAX_ECHO_CHARS: usize = 60;
+
+/// `text` cut to [`MAX_ECHO_CHARS`] characters per line, with an ellipsis where it was cut.
+pub fn shorten(text: &str) -> String {
+    text.lines()
+        .map(|line| {
+            if line.chars().count() > MAX_ECHO_CHARS {
+                let cut: String = line.chars().take(MAX_ECHO_CHARS).collect();
+                format!("{cut}... ({} characters)", line.chars().count())
+            } else {
+                line.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 impl ConfigError {
-    /// Shorthand for [`ConfigError::Invalid`].
+    /// Shorthand for [`ConfigError::Invalid`] (the value is shortened for the message).
     pub fn invalid(key: impl Into<String>, value: impl ToString, allowed: impl Into<String>) -> Self {
-        Self::Invalid { key: key.into(), value: value.to_string(), allowed: allowed.into() }
+        Self::Invalid { key: key.into(), value: shorten(&value.to_string()), allowed: allowed.into() }
     }
 }
 
@@ -86,13 +143,28 @@ pub struct ConfigFile {
     /// Where it came from (for messages), or `<inline>`.
     pub origin: String,
     table: toml::Table,
+    digest: u64,
+}
+
+/// FNV-1a 64 of `bytes`: identifies which version of a file a daemon runs (not a security hash).
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3))
 }
 
 impl ConfigFile {
-    /// Reads and parses a file.
+    /// Reads (at most [`MAX_CONFIG_BYTES`]) and parses a file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::Read { path: path.to_path_buf(), reason: e.to_string() })?;
+        use std::io::Read;
+        let read_err = |e: std::io::Error| ConfigError::Read { path: path.to_path_buf(), reason: e.to_string() };
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .map_err(read_err)?
+            .take(MAX_CONFIG_BYTES + 1)
+            .read_to_string(&mut text)
+            .map_err(read_err)?;
+        if text.len() as u64 > MAX_CONFIG_BYTES {
+            return Err(ConfigError::TooLarge { path: path.to_path_buf(), limit: MAX_CONFIG_BYTES });
+        }
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -100,20 +172,22 @@ impl ConfigFile {
     pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError::Syntax {
             context: origin.to_string(),
-            reason: e.to_string(),
+            reason: shorten(&e.to_string()),
         })?;
         for (name, value) in &table {
-            if !SECTIONS.contains(&name.as_str()) {
-                return Err(ConfigError::UnknownSection(name.clone()));
-            }
             if !value.is_table() {
-                return Err(ConfigError::Syntax {
-                    context: origin.to_string(),
-                    reason: format!("`{name}` must be a section ([{name}]), not a plain value"),
-                });
+                return Err(ConfigError::TopLevelKey { origin: origin.to_string(), key: shorten(name) });
+            }
+            if !SECTIONS.contains(&name.as_str()) {
+                return Err(ConfigError::UnknownSection(shorten(name)));
             }
         }
-        Ok(Self { origin: origin.to_string(), table })
+        Ok(Self { origin: origin.to_string(), table, digest: fnv1a64(text.as_bytes()) })
+    }
+
+    /// [`fnv1a64`] of the text the file was parsed from (overrides set later do not change it).
+    pub fn digest(&self) -> u64 {
+        self.digest
     }
 
     /// Lays `top` over `self`: keys of `top` replace those of `self`, section by section.
@@ -175,11 +249,33 @@ impl ConfigFile {
             None => T::default(),
             Some(v) => T::deserialize(v.clone()).map_err(|e| ConfigError::Syntax {
                 context: format!("{} [{name}]", self.origin),
-                reason: e.to_string(),
+                reason: shorten(&e.to_string()),
             })?,
         };
-        value.validate()?;
+        value.validate().map_err(|e| self.blame_set_keys(name, e))?;
         Ok(value)
+    }
+
+    /// An out-of-range key that the file does not set is a default that the keys it does set
+    /// made invalid (`period_s = 0.005` alone against the default `max_lateness_s = 0.01`): say so,
+    /// naming the keys that are set, instead of blaming a value the user never wrote.
+    fn blame_set_keys(&self, section: &str, e: ConfigError) -> ConfigError {
+        let ConfigError::Invalid { key, value, allowed } = e else { return e };
+        let Some(rest) = key.strip_prefix(section).and_then(|k| k.strip_prefix('.')) else {
+            return ConfigError::Invalid { key, value, allowed };
+        };
+        let bare = rest.split(['[', ' ']).next().unwrap_or(rest);
+        let table = self.table.get(section).and_then(|t| t.as_table());
+        if table.is_some_and(|t| t.contains_key(bare)) {
+            return ConfigError::Invalid { key, value, allowed };
+        }
+        let set = match table {
+            Some(t) if !t.is_empty() => {
+                t.iter().map(|(k, v)| format!("{k} = {}", shorten(&v.to_string()))).collect::<Vec<_>>().join(", ")
+            }
+            _ => "none".into(),
+        };
+        ConfigError::DefaultInvalid { key, value, allowed, section: section.to_string(), set }
     }
 }
 
@@ -187,7 +283,7 @@ impl ConfigFile {
 pub fn load_or_default(path: Option<&Path>) -> Result<ConfigFile, ConfigError> {
     match path {
         Some(p) => ConfigFile::load(p),
-        None => Ok(ConfigFile { origin: "<defaults>".into(), table: toml::Table::new() }),
+        None => Ok(ConfigFile { origin: "<defaults>".into(), table: toml::Table::new(), digest: fnv1a64(b"") }),
     }
 }
 
@@ -307,7 +403,57 @@ mod tests {
     }
 
     #[test]
-    fn plain_value_at_top_level_is_rejected() {
-        assert!(ConfigFile::parse("ipc = 3\n", "t.toml").is_err());
+    fn plain_value_at_top_level_is_rejected_as_a_top_level_key() {
+        let e = ConfigFile::parse("ipc = 3\n", "t.toml").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml: `ipc` is a top-level key"), "{e}");
+        let e = ConfigFile::parse("speed = 3\n", "t.toml").unwrap_err().to_string();
+        assert!(e.contains("`speed` is a top-level key") && !e.contains("unknown section"), "{e}");
+    }
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Pair {
+        period_s: f64,
+        lateness_s: f64,
+    }
+    impl Validate for Pair {
+        fn validate(&self) -> Result<(), ConfigError> {
+            check_range("bridge.lateness_s", self.lateness_s, 0.0, self.period_s)
+        }
+    }
+
+    #[test]
+    fn a_default_made_invalid_by_a_set_key_names_the_set_key() {
+        let f = ConfigFile::parse("[bridge]\nperiod_s = -1.0\n", "t.toml").unwrap();
+        let e = f.section::<Pair>("bridge").unwrap_err().to_string();
+        assert!(e.starts_with("bridge.lateness_s = 0 is its default (the file does not set it)"), "{e}");
+        assert!(e.contains("[bridge] (period_s = -1.0)"), "{e}");
+        // a value the user did set is blamed as before
+        let f = ConfigFile::parse("[bridge]\nperiod_s = 1.0\nlateness_s = 2.0\n", "t.toml").unwrap();
+        let e = f.section::<Pair>("bridge").unwrap_err().to_string();
+        assert_eq!(e, "bridge.lateness_s = 2: must be a finite number in [0, 1]");
+    }
+
+    #[test]
+    fn huge_values_are_not_echoed_in_full() {
+        let long = "9".repeat(5000);
+        let f = ConfigFile::parse(&format!("[bridge]\nrate_hz = \"{long}\"\n"), "t.toml").unwrap();
+        let e = f.section::<Demo>("bridge").unwrap_err().to_string();
+        assert!(e.len() < 400, "{} characters: {e}", e.len());
+        for text in [format!("[bridge]\nrate_hz = \"{long}\n"), format!("[bridge]\nrate_hz = {long}.0\n")] {
+            let e = ConfigFile::parse(&text, "t.toml").unwrap_err().to_string();
+            assert!(e.len() < 600, "{} characters: {e}", e.len());
+        }
+        let e = ConfigError::invalid("a.b", &long, "short").to_string();
+        assert!(e.contains("(5000 characters)") && e.len() < 200, "{e}");
+    }
+
+    #[test]
+    fn a_file_over_the_size_limit_is_refused() {
+        let p = std::env::temp_dir().join(format!("obqac_cfg_big_{}.toml", std::process::id()));
+        std::fs::write(&p, "#".repeat(MAX_CONFIG_BYTES as usize + 10)).unwrap();
+        let e = ConfigFile::load(&p).unwrap_err();
+        std::fs::remove_file(&p).unwrap();
+        assert!(matches!(e, ConfigError::TooLarge { .. }), "{e}");
     }
 }

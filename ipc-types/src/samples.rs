@@ -379,9 +379,11 @@ impl ControllerStatus {
     pub const HOLD_RELOAD: u32 = 1 << 7;
     /// The daemon is shutting down (SIGTERM/SIGINT).
     pub const HOLD_SHUTDOWN: u32 = 1 << 8;
+    /// The loop itself stalled (stopped, swapped out, frozen) longer than `controller.max_stall_s`.
+    pub const HOLD_STALL: u32 = 1 << 9;
 
     /// Names of the hold-cause bits, in bit order (for status output and logs).
-    pub const HOLD_CAUSE_NAMES: [(u32, &'static str); 9] = [
+    pub const HOLD_CAUSE_NAMES: [(u32, &'static str); 10] = [
         (Self::HOLD_POSE_STALE, "pose_stale"),
         (Self::HOLD_GNSS_QUALITY, "gnss_quality"),
         (Self::HOLD_ROBOT_LINK, "robot_link"),
@@ -391,6 +393,7 @@ impl ControllerStatus {
         (Self::HOLD_DEADLINE, "deadline"),
         (Self::HOLD_RELOAD, "reload"),
         (Self::HOLD_SHUTDOWN, "shutdown"),
+        (Self::HOLD_STALL, "stall"),
     ];
 }
 
@@ -533,8 +536,80 @@ pub struct CtlReply {
     pub outcome: u8,
     /// The request's command byte.
     pub command: u8,
+    /// [`RecorderState`] as a byte.
+    pub recorder: u8,
     /// Padding, always zero.
-    pub _pad: [u8; 2],
+    pub _pad: u8,
+    /// The OS error (`errno`) that stopped the recorder, 0 when none or not an OS error.
+    pub recorder_errno: i32,
+    /// Padding, always zero.
+    pub _pad2: u32,
+    /// The generation the newest valid reload will run as (equal to `config_generation` once the
+    /// loop took it; a reload that arrives before the loop took the previous one replaces it).
+    pub accepted_generation: u64,
+    /// FNV-1a 64 digest of the bytes of the file the running generation was read from.
+    pub config_digest: u64,
+    /// Path of that file, UTF-8, zero-padded (cut at 128 bytes).
+    pub config_origin: [[u8; 32]; 4],
+}
+
+impl CtlReply {
+    /// Stores `origin` in [`Self::config_origin`] (cut at 128 bytes, on a character boundary).
+    pub fn set_origin(&mut self, origin: &str) {
+        self.config_origin = origin_bytes(origin);
+    }
+
+    /// The path in [`Self::config_origin`].
+    pub fn origin(&self) -> String {
+        let bytes: Vec<u8> = self.config_origin.iter().flatten().copied().take_while(|b| *b != 0).collect();
+        String::from_utf8_lossy(&bytes).into_owned()
+    }
+}
+
+/// `origin` as the zero-padded bytes of [`CtlReply::config_origin`].
+pub fn origin_bytes(origin: &str) -> [[u8; 32]; 4] {
+    let mut end = origin.len().min(128);
+    while !origin.is_char_boundary(end) {
+        end -= 1;
+    }
+    let mut out = [[0u8; 32]; 4];
+    for (i, b) in origin.as_bytes()[..end].iter().enumerate() {
+        out[i / 32][i % 32] = *b;
+    }
+    out
+}
+
+/// What the daemon's recorder is doing (in [`CtlReply::recorder`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum RecorderState {
+    /// `recorder.enabled = false`.
+    #[default]
+    Disabled = 0,
+    /// Recording.
+    Recording = 1,
+    /// Could not start, or stopped after an error (see `recorder_errno`).
+    Stopped = 2,
+}
+
+impl RecorderState {
+    /// From the wire byte (unknown values read as stopped: any doubt is reported).
+    pub fn from_u8(v: u8) -> Self {
+        match v {
+            0 => Self::Disabled,
+            1 => Self::Recording,
+            _ => Self::Stopped,
+        }
+    }
+
+    /// Name for status output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Disabled => "disabled",
+            Self::Recording => "recording",
+            Self::Stopped => "stopped",
+        }
+    }
 }
 
 /// Ground-truth pose of the simulated robot (fake Go1 only), for simulated sensors and tests.

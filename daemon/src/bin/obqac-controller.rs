@@ -52,7 +52,7 @@ fn main() -> ExitCode {
         }
     };
     if args.check {
-        println!("{}: valid", args.config.display());
+        obqac::outln!("{}: valid", args.config.display());
         return ExitCode::SUCCESS;
     }
     match run(args, prepared) {
@@ -77,18 +77,19 @@ fn run(args: Args, prepared: Box<Prepared>) -> anyhow::Result<()> {
         match Recorder::create(&cfg.recorder, "obqac", prepared.generation, &prepared.toml) {
             Ok(r) => {
                 tracing::info!("recording to {}", r.files()[0].display());
-                Some(r)
+                Ok(Some(r))
             }
             Err(e) => {
                 tracing::error!("recorder: {e}; running without recording");
-                None
+                Err(e)
             }
         }
     } else {
-        None
+        Ok(None)
     };
     let (tx, rx) = telemetry::channel(telemetry::QUEUE_CAPACITY);
-    let (to_loop, incoming) = rtrb::RingBuffer::new(2);
+    // One configuration in flight to the loop; a newer one waits in the supervisor.
+    let (to_loop, incoming) = rtrb::RingBuffer::new(1);
     let (retired, from_loop) = rtrb::RingBuffer::new(4);
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let kind = prepared.spec.label();

@@ -71,7 +71,7 @@ pub fn run(args: &ConfigCheckArgs) -> Result<(), CliError> {
         }
         CliError::Usage(format!("{}: {} problem(s)", args.file.display(), problems.len()))
     })?;
-    println!("{summary}");
+    crate::outln!("{summary}");
     Ok(())
 }
 

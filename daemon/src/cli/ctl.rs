@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
 use obqac_ipc::{
-    ControllerState, CtlClient, CtlCommand, CtlOutcome, CtlReply, IpcConfig, NEVER, create_node,
+    ControllerState, CtlClient, CtlCommand, CtlOutcome, CtlReply, IpcConfig, NEVER, RecorderState, create_node,
 };
 
 use super::{CliError, load_config};
@@ -102,8 +102,24 @@ pub fn status_text(r: &CtlReply) -> String {
             "config         generation {}, {} reloads processed, {} rejected; pid {}",
             r.config_generation, r.reloads_processed, r.reload_failures, r.pid
         ),
+        format!("config file    {} (digest {:016x})", r.origin(), r.config_digest),
+        format!("recorder       {}", recorder_text(r)),
     ]
     .join("\n")
+}
+
+/// The recorder's state in words: "recording", "disabled" or "stopped: No space left on device".
+pub fn recorder_text(r: &CtlReply) -> String {
+    match RecorderState::from_u8(r.recorder) {
+        RecorderState::Stopped if r.recorder_errno != 0 => {
+            let e = std::io::Error::from_raw_os_error(r.recorder_errno).to_string();
+            // "No space left on device (os error 28)" -> "No space left on device"
+            let words = e.split(" (os error").next().unwrap_or(&e).to_string();
+            format!("stopped: {words}")
+        }
+        RecorderState::Stopped => "stopped (see the daemon's log)".into(),
+        s => s.name().into(),
+    }
 }
 
 fn reply_json(r: &CtlReply) -> serde_json::Value {
@@ -131,6 +147,10 @@ fn reply_json(r: &CtlReply) -> serde_json::Value {
         "reload_failures": r.reload_failures,
         "telemetry_drops": r.telemetry_drops,
         "pid": r.pid,
+        "accepted_generation": r.accepted_generation,
+        "config_file": r.origin(),
+        "config_digest": format!("{:016x}", r.config_digest),
+        "recorder": recorder_text(r),
     })
 }
 
@@ -142,6 +162,43 @@ pub fn call(ipc: &IpcConfig, command: CtlCommand, timeout: Duration) -> Result<C
     client.call(command, timeout).map_err(|e| CliError::Runtime(e.into()))
 }
 
+/// After an accepted `reload`: waits until the daemon processed it and, when the file was valid,
+/// until the loop runs the generation it became (or a newer one).
+fn wait_for_reload(ipc: &IpcConfig, sent: &CtlReply, timeout: Duration) -> Result<CtlReply, CliError> {
+    let deadline = Instant::now() + timeout.max(Duration::from_secs(5));
+    loop {
+        std::thread::sleep(Duration::from_millis(20));
+        let r = call(ipc, CtlCommand::Status, timeout)?;
+        let processed = r.reloads_processed > sent.reloads_processed;
+        let rejected = r.reload_failures > sent.reload_failures;
+        if processed && (rejected || r.config_generation >= r.accepted_generation) {
+            return Ok(r);
+        }
+        if Instant::now() > deadline {
+            return Err(CliError::Runtime(anyhow::anyhow!("the daemon did not process the reload in time")));
+        }
+    }
+}
+
+/// What `reload` reports: the generation now running, the file it came from, and whether that is
+/// the file on disk now.
+fn reload_text(r: &CtlReply, config: &std::path::Path) -> String {
+    let on_disk = std::fs::read(r.origin())
+        .or_else(|_| std::fs::read(config))
+        .map(|b| obqac_ipc::config::fnv1a64(&b) == r.config_digest);
+    let disk = match on_disk {
+        Ok(true) => "the file on disk now",
+        Ok(false) => "the file on disk has changed since",
+        Err(_) => "the file cannot be read here",
+    };
+    format!(
+        "reloaded: generation {} is running, from {} (digest {:016x}, {disk})",
+        r.config_generation,
+        r.origin(),
+        r.config_digest
+    )
+}
+
 /// Runs `obqac ctl`.
 pub fn run(args: &CtlArgs) -> Result<(), CliError> {
     let file = load_config(Some(&args.config))?;
@@ -151,23 +208,10 @@ pub fn run(args: &CtlArgs) -> Result<(), CliError> {
     let outcome = CtlOutcome::from_u8(reply.outcome);
     let mut final_reply = reply;
     if args.verb == Verb::Reload && outcome == CtlOutcome::Accepted {
-        let deadline = Instant::now() + timeout.max(Duration::from_secs(5));
-        loop {
-            std::thread::sleep(Duration::from_millis(20));
-            let r = call(&ipc, CtlCommand::Status, timeout)?;
-            if r.reloads_processed > reply.reloads_processed {
-                final_reply = r;
-                break;
-            }
-            if Instant::now() > deadline {
-                return Err(CliError::Runtime(anyhow::anyhow!(
-                    "the daemon did not process the reload in time"
-                )));
-            }
-        }
+        final_reply = wait_for_reload(&ipc, &reply, timeout)?;
     }
     if args.json {
-        println!(
+        crate::outln!(
             "{}",
             serde_json::to_string_pretty(&reply_json(&final_reply)).expect("JSON of plain values")
         );
@@ -195,14 +239,14 @@ pub fn run(args: &CtlArgs) -> Result<(), CliError> {
             )));
         }
         if !args.json {
-            println!("reloaded: the file is valid; the loop switches to it at the next cycle");
+            crate::outln!("{}", reload_text(&final_reply, &args.config));
         }
         return Ok(());
     }
     if !args.json {
         match args.verb {
-            Verb::Status => println!("{}", status_text(&final_reply)),
-            v => println!(
+            Verb::Status => crate::outln!("{}", status_text(&final_reply)),
+            v => crate::outln!(
                 "{}: accepted (state was {})",
                 v.command().name(),
                 ControllerState::from_u8(reply.status.state).name()

@@ -196,7 +196,7 @@ fn progress(s: &obqac_ipc::ControllerStatus, exp: &Experiment, steps: usize) {
 
 fn report(run_dir: &Path, exp: &Experiment, result: &RunResult) -> Result<(), CliError> {
     let table = run_table(result, &exp.scenario);
-    print!("{table}");
+    crate::out!("{table}");
     let rt = |e: std::io::Error| CliError::Runtime(e.into());
     std::fs::write(run_dir.join("metrics.txt"), &table).map_err(rt)?;
     let json = serde_json::to_string_pretty(&super::output::RunJson::new(result, &exp.scenario, 0))
@@ -207,6 +207,6 @@ fn report(run_dir: &Path, exp: &Experiment, result: &RunResult) -> Result<(), Cl
         crate::analysis::plots::plot_run(run_dir, result, &exp.reference, &setup.limits, setup.ts)
             .map_err(|e| CliError::Runtime(anyhow::anyhow!("figures: {e}")))?;
     }
-    println!("figures, logs, metrics and the MCAP recording are in {}", run_dir.display());
+    crate::outln!("figures, logs, metrics and the MCAP recording are in {}", run_dir.display());
     Ok(())
 }

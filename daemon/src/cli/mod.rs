@@ -10,9 +10,40 @@ pub mod replay;
 pub mod report;
 pub mod sim;
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use obqac_ipc::ConfigFile;
+
+/// `println!` that ends quietly when the reader went away (`obqac ctl status | head -1`): a broken
+/// pipe stops the printing, never the command (the demo still stops its processes).
+#[macro_export]
+macro_rules! outln {
+    ($($t:tt)*) => { $crate::cli::print_out(format_args!("{}\n", format_args!($($t)*))) };
+}
+
+/// `print!` with the same rule as [`outln!`].
+#[macro_export]
+macro_rules! out {
+    ($($t:tt)*) => { $crate::cli::print_out(format_args!($($t)*)) };
+}
+
+/// Writes to standard output; a closed pipe is not an error (the reader has what it wanted), any
+/// other write error is reported once on standard error.
+pub fn print_out(args: std::fmt::Arguments) {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    static CLOSED: AtomicBool = AtomicBool::new(false);
+    if CLOSED.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(args).and_then(|()| out.flush()) {
+        CLOSED.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("warning: standard output: {e}; output stops here");
+        }
+    }
+}
 
 /// A failure of a subcommand, split by who must act: bad input (exit status 2) or a runtime fault
 /// (exit status 1).

@@ -113,23 +113,23 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
     let rec = recorder::read(&args.recording).map_err(CliError::usage)?;
     let r = replay(&rec, args.controller)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&r).expect("plain values"));
+        crate::outln!("{}", serde_json::to_string_pretty(&r).expect("plain values"));
     } else {
-        println!("controller        {}", r.controller);
-        println!("steps replayed    {}", r.steps);
-        println!("bit-identical     {}", r.identical);
-        println!(
+        crate::outln!("controller        {}", r.controller);
+        crate::outln!("steps replayed    {}", r.steps);
+        crate::outln!("bit-identical     {}", r.identical);
+        crate::outln!(
             "max |du|          {:.3e}, {:.3e}, {:.3e}, {:.3e}",
             r.max_abs_diff[0], r.max_abs_diff[1], r.max_abs_diff[2], r.max_abs_diff[3]
         );
         if r.skipped_before_reset > 0 {
-            println!(
+            crate::outln!(
                 "skipped           {} steps before the first reset in this file",
                 r.skipped_before_reset
             );
         }
         if rec.truncated {
-            println!("note              the file was cut short; replayed up to the cut");
+            crate::outln!("note              the file was cut short; replayed up to the cut");
         }
     }
     if args.controller.is_none() && r.identical != r.steps {

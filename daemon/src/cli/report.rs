@@ -160,36 +160,36 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
     let (m, log, p) = run_metrics(&rec)?;
     if args.json {
         let doc = serde_json::json!({ "metrics": m, "loop": stats, "truncated": rec.truncated });
-        println!("{}", serde_json::to_string_pretty(&doc).expect("plain values"));
+        crate::outln!("{}", serde_json::to_string_pretty(&doc).expect("plain values"));
     } else {
         let d =
             |x: &Durations| format!("p50 {}, p99 {}, max {} (n = {})", ms(x.p50), ms(x.p99), ms(x.max), x.n);
-        println!("recording              {}", args.recording.display());
-        println!("controller             {}", p.controller.name());
-        println!("cycles                 {} ({} missing)", stats.cycles, stats.gaps);
-        println!("wake-up lateness       {}", d(&stats.lateness_ns));
-        println!("compute                {}", d(&stats.compute_ns));
-        println!("wake -> published      {}", d(&stats.wake_to_publish_ns));
-        println!("deadline misses        {} ({} skipped slots)", stats.deadline_misses, stats.skipped_slots);
+        crate::outln!("recording              {}", args.recording.display());
+        crate::outln!("controller             {}", p.controller.name());
+        crate::outln!("cycles                 {} ({} missing)", stats.cycles, stats.gaps);
+        crate::outln!("wake-up lateness       {}", d(&stats.lateness_ns));
+        crate::outln!("compute                {}", d(&stats.compute_ns));
+        crate::outln!("wake -> published      {}", d(&stats.wake_to_publish_ns));
+        crate::outln!("deadline misses        {} ({} skipped slots)", stats.deadline_misses, stats.skipped_slots);
         let states: Vec<String> = stats.states.iter().map(|(s, n)| format!("{s} {n}")).collect();
-        println!("cycles per state       {}", states.join(", "));
+        crate::outln!("cycles per state       {}", states.join(", "));
         for (c, n) in &stats.hold_causes {
-            println!("hold cycles            {n} x {c}");
+            crate::outln!("hold cycles            {n} x {c}");
         }
-        println!("generations            {:?}", stats.generations);
-        println!("tracking steps K       {}", m.k);
+        crate::outln!("generations            {:?}", stats.generations);
+        crate::outln!("tracking steps K       {}", m.k);
         if m.k > 0 {
-            println!("Pi  (eq. 22)           {:.6}", m.pi);
-            println!("Xi  (eq. 22)           {:.6}", m.xi);
-            println!("psi (eq. 22)           {:.3e}", m.psi);
-            println!("RMS position error     {:.4} m", m.rms_pos_err_m);
-            println!("RMS heading error      {:.4} rad", m.rms_heading_err_rad);
-            println!("final position error   {:.4} m", m.final_pos_err_m);
-            println!("reach step             {}", m.reach_step.map_or("never".into(), |s| s.to_string()));
-            println!("constraint violations  {}", m.constraint_violations);
+            crate::outln!("Pi  (eq. 22)           {:.6}", m.pi);
+            crate::outln!("Xi  (eq. 22)           {:.6}", m.xi);
+            crate::outln!("psi (eq. 22)           {:.3e}", m.psi);
+            crate::outln!("RMS position error     {:.4} m", m.rms_pos_err_m);
+            crate::outln!("RMS heading error      {:.4} rad", m.rms_heading_err_rad);
+            crate::outln!("final position error   {:.4} m", m.final_pos_err_m);
+            crate::outln!("reach step             {}", m.reach_step.map_or("never".into(), |s| s.to_string()));
+            crate::outln!("constraint violations  {}", m.constraint_violations);
         }
         if rec.truncated {
-            println!("note                   the file was cut short; reported up to the cut");
+            crate::outln!("note                   the file was cut short; reported up to the cut");
         }
     }
     if let Some(dir) = &args.plot {

@@ -36,12 +36,64 @@ pub enum CsvError {
     },
 }
 
-/// Reads a waypoint file.
+/// The largest waypoint file read, bytes (about 400,000 waypoints of 40 characters).
+pub const MAX_FILE_BYTES: u64 = 16 * 1024 * 1024;
+
+/// The most waypoints a file may hold.
+pub const MAX_WAYPOINTS: usize = 200_000;
+
+/// Waypoint `x` and `y` lie within this distance of the datum, m (the same bound as every path
+/// point, `path::MAX_COORDINATE_M`).
+pub const MAX_WAYPOINT_M: f64 = super::MAX_COORDINATE_M;
+
+/// Waypoint heights are body heights, m, in `[0, MAX_Z_M]` (as `path.z_m`).
+pub const MAX_Z_M: f64 = 1.0;
+
+/// Waypoint headings lie in `[-MAX_HEADING_RAD, MAX_HEADING_RAD]` (continuous, so several turns).
+pub const MAX_HEADING_RAD: f64 = 1000.0;
+
+/// Reads a waypoint file (at most [`MAX_FILE_BYTES`], checked before reading).
 pub fn load(path: &Path) -> Result<Polyline, CsvError> {
+    use std::io::Read;
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CsvError::Read { file: file.clone(), reason: e.to_string() })?;
+    let read_err = |e: std::io::Error| CsvError::Read { file: file.clone(), reason: e.to_string() };
+    let f = std::fs::File::open(path).map_err(read_err)?;
+    let too_big = || CsvError::Read {
+        file: file.clone(),
+        reason: format!("larger than the limit of {MAX_FILE_BYTES} bytes"),
+    };
+    if f.metadata().map_err(read_err)?.len() > MAX_FILE_BYTES {
+        return Err(too_big());
+    }
+    // The size is checked again while reading: a file may grow, or be a pipe.
+    let mut text = String::new();
+    f.take(MAX_FILE_BYTES + 1).read_to_string(&mut text).map_err(read_err)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(too_big());
+    }
     parse(&text, &file)
+}
+
+/// Checks one row's values against the physical ranges.
+fn check_row(values: &[f64]) -> Result<(), String> {
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err("values must be finite".into());
+    }
+    for (name, v) in ["x", "y"].iter().zip(values) {
+        if v.abs() > MAX_WAYPOINT_M {
+            return Err(format!("{name} = {v:.3e} m is outside [-{MAX_WAYPOINT_M}, {MAX_WAYPOINT_M}] m"));
+        }
+    }
+    if values.len() == 4 && values[3].abs() > MAX_HEADING_RAD {
+        return Err(format!(
+            "heading = {:.3e} rad is outside [-{MAX_HEADING_RAD}, {MAX_HEADING_RAD}] rad",
+            values[3]
+        ));
+    }
+    if values.len() >= 3 && !(0.0..=MAX_Z_M).contains(&values[2]) {
+        return Err(format!("z = {:.3e} m is outside [0, {MAX_Z_M}] m (a body height)", values[2]));
+    }
+    Ok(())
 }
 
 /// Parses waypoint text; `file` names it in errors.
@@ -76,8 +128,9 @@ pub fn parse(text: &str, file: &str) -> Result<Polyline, CsvError> {
                 values.len()
             )));
         }
-        if values.iter().any(|v| !v.is_finite()) {
-            return Err(err("values must be finite".into()));
+        check_row(&values).map_err(err)?;
+        if rows.len() == MAX_WAYPOINTS {
+            return Err(err(format!("more than {MAX_WAYPOINTS} waypoints")));
         }
         rows.push(values);
     }
@@ -114,6 +167,29 @@ mod tests {
         assert!(e.to_string().contains("line 2"), "{e}");
         let e = parse("0,0\nnan,1\n", "w.csv").unwrap_err();
         assert!(e.to_string().contains("finite"), "{e}");
+    }
+
+    #[test]
+    fn waypoints_out_of_their_physical_range_are_rejected() {
+        for (text, what) in [
+            ("0,0\n2e5,1\n", "x = 2.000e5"),
+            ("0,0\n1,-1e300\n", "y = -1.000e300"),
+            ("0,0,0.3\n1,1,7\n", "z = 7.000e0"),
+            ("0,0,0.3,0\n1,1,0.3,1e9\n", "heading = 1.000e9"),
+        ] {
+            let e = parse(text, "w.csv").unwrap_err().to_string();
+            assert!(e.contains("line 2") && e.contains(what), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn files_over_the_size_limit_are_refused_before_reading() {
+        let p = std::env::temp_dir().join(format!("obqac_csv_big_{}.csv", std::process::id()));
+        let f = std::fs::File::create(&p).unwrap();
+        f.set_len(MAX_FILE_BYTES + 1).unwrap();
+        let e = load(&p).unwrap_err().to_string();
+        std::fs::remove_file(&p).unwrap();
+        assert!(e.contains("larger than the limit"), "{e}");
     }
 
     #[test]

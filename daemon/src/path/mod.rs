@@ -119,6 +119,18 @@ impl Default for PathConfig {
     }
 }
 
+/// The most reference samples a configuration may imply (16 MB of poses; 6.9 h at 20 Hz). The
+/// reference is built in full before a run, so its size is checked before anything is allocated.
+pub const MAX_REFERENCE_POINTS: usize = 500_000;
+
+/// Every point of a path (waypoints, the shape after scaling, rotating and moving, the face point)
+/// lies within this distance of the ENU origin (the datum) on each axis, m. Farther out the
+/// datum's tangent plane is no longer a good model of the ground.
+pub const MAX_COORDINATE_M: f64 = 100_000.0;
+
+/// A path shorter than this is degenerate (every waypoint the same point), m.
+pub const MIN_PATH_LENGTH_M: f64 = 1e-3;
+
 /// A problem building the path.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PathError {
@@ -128,12 +140,48 @@ pub enum PathError {
     /// Bad waypoint file.
     #[error(transparent)]
     Csv(#[from] csv::CsvError),
+    /// The keys together imply a reference larger than [`MAX_REFERENCE_POINTS`].
+    #[error(
+        "path.*: the reference would have {points:.0} points (limit {limit}); it is implied by {keys}: \
+         shorten the path or the laps, or raise the speed or the period"
+    )]
+    TooLong {
+        /// Points the configuration implies.
+        points: f64,
+        /// [`MAX_REFERENCE_POINTS`].
+        limit: usize,
+        /// The keys and values that imply it.
+        keys: String,
+    },
+    /// The path has (almost) no length.
+    #[error("path.{source_key}: the path is degenerate: every point is the same ({length_m:.2e} m long)")]
+    Degenerate {
+        /// `kind`/`scale` or `csv_file`.
+        source_key: &'static str,
+        /// Its length, m.
+        length_m: f64,
+    },
+    /// A point of the transformed path is too far from the datum.
+    #[error(
+        "path.{source_key}: the path reaches ({x:.3e}, {y:.3e}) m, farther than {limit} m from the datum \
+         on an axis (path.centre, path.scale and the waypoints together)"
+    )]
+    OutOfRange {
+        /// `centre`/`scale` or `csv_file`.
+        source_key: &'static str,
+        /// Offending point, m.
+        x: f64,
+        /// Offending point, m.
+        y: f64,
+        /// [`MAX_COORDINATE_M`].
+        limit: f64,
+    },
 }
 
 impl Validate for PathConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         for (i, c) in self.centre.iter().enumerate() {
-            check_range(&format!("path.centre[{i}]"), *c, -1e7, 1e7)?;
+            check_range(&format!("path.centre[{i}]"), *c, -MAX_COORDINATE_M, MAX_COORDINATE_M)?;
         }
         check_positive("path.scale", self.scale, 1e4)?;
         check_range("path.rotation_rad", self.rotation_rad, -10.0, 10.0)?;
@@ -141,7 +189,7 @@ impl Validate for PathConfig {
         check_range("path.z_m", self.z_m, 0.0, 1.0)?;
         check_range("path.constant_heading_rad", self.constant_heading_rad, -10.0, 10.0)?;
         for (i, c) in self.face_point.iter().enumerate() {
-            check_range(&format!("path.face_point[{i}]"), *c, -1e7, 1e7)?;
+            check_range(&format!("path.face_point[{i}]"), *c, -MAX_COORDINATE_M, MAX_COORDINATE_M)?;
         }
         check_int("path.laps", self.laps as i64, 1, 1000)?;
         if self.kind == PathKind::Csv && self.csv_file.is_none() {
@@ -173,6 +221,15 @@ impl PathConfig {
             PathKind::Csv => csv::load(self.csv_file.as_deref().expect("validated: csv_file is set"))?,
         };
         line.transform(self.scale, self.rotation_rad, self.centre);
+        let source_key = if self.kind == PathKind::Csv { "csv_file" } else { "scale" };
+        if let Some(p) = line.xy.iter().find(|p| !(p[0].abs() <= MAX_COORDINATE_M && p[1].abs() <= MAX_COORDINATE_M)) {
+            let source_key = if self.kind == PathKind::Csv { "csv_file" } else { "centre" };
+            return Err(PathError::OutOfRange { source_key, x: p[0], y: p[1], limit: MAX_COORDINATE_M });
+        }
+        let length_m = line.length();
+        if !(length_m >= MIN_PATH_LENGTH_M) {
+            return Err(PathError::Degenerate { source_key, length_m });
+        }
         if self.heading == HeadingMode::File && line.heading.is_none() {
             return Err(ConfigError::invalid(
                 "path.heading",
@@ -184,9 +241,11 @@ impl PathConfig {
         Ok(line)
     }
 
-    /// Builds the reference at period `ts`, with `pad` look-ahead samples.
+    /// Builds the reference at period `ts`, with `pad` look-ahead samples, after checking that
+    /// its size stays within [`MAX_REFERENCE_POINTS`].
     pub fn reference(&self, ts: f64, pad: usize) -> Result<Reference, PathError> {
         let line = self.polyline()?;
+        self.check_size(line.length(), ts, pad)?;
         let end = match self.end {
             EndMode::Stop => End::Stop,
             EndMode::Loop if line.is_closed() => End::Loop(self.laps),
@@ -206,5 +265,105 @@ impl PathConfig {
             HeadingMode::File => Heading::FromFile,
         };
         Ok(Reference::build(&line, self.speed_mps, ts, heading, self.z_m, end, pad))
+    }
+
+    /// The number of samples a reference of a path `length_m` long implies (as
+    /// [`Reference::build`] lays them), checked against [`MAX_REFERENCE_POINTS`].
+    fn check_size(&self, length_m: f64, ts: f64, pad: usize) -> Result<(), PathError> {
+        let points = Reference::points_for(length_m, self.speed_mps, ts, self.reference_end(), pad);
+        if points <= MAX_REFERENCE_POINTS as f64 {
+            return Ok(());
+        }
+        let shape = match self.kind {
+            PathKind::Csv => {
+                format!("path.csv_file = {:?}", self.csv_file.as_deref().unwrap_or(std::path::Path::new("")))
+            }
+            kind => format!("path.kind = {:?}, path.scale = {}", format!("{kind:?}").to_lowercase(), self.scale),
+        };
+        let laps = match self.end {
+            EndMode::Loop => format!(", path.laps = {} (end = \"loop\")", self.laps),
+            EndMode::Stop => String::new(),
+        };
+        let keys = format!(
+            "{shape} ({length_m:.1} m){laps}, path.speed_mps = {}, controller.period_s = {ts}",
+            self.speed_mps
+        );
+        Err(PathError::TooLong { points, limit: MAX_REFERENCE_POINTS, keys })
+    }
+
+    fn reference_end(&self) -> End {
+        match self.end {
+            EndMode::Stop => End::Stop,
+            EndMode::Loop => End::Loop(self.laps),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(f: impl FnOnce(&mut PathConfig)) -> PathConfig {
+        let mut c = PathConfig::default();
+        f(&mut c);
+        c.validate().unwrap();
+        c
+    }
+
+    #[test]
+    fn an_astronomical_reference_is_refused_before_it_is_built() {
+        let c = cfg(|c| {
+            c.scale = 10_000.0;
+            c.speed_mps = 0.01;
+            c.end = EndMode::Loop;
+            c.laps = 1000;
+        });
+        let e = c.reference(0.05, 1).unwrap_err();
+        let PathError::TooLong { points, limit, .. } = &e else { panic!("{e}") };
+        assert!(*points > 1e10 && *limit == MAX_REFERENCE_POINTS, "{e}");
+        let msg = e.to_string();
+        for key in ["path.scale = 10000", "path.laps = 1000", "path.speed_mps = 0.01", "controller.period_s"] {
+            assert!(msg.contains(key), "{key} missing: {msg}");
+        }
+        assert!(msg.starts_with("path.*: the reference would have"), "{msg}");
+        // a small speed alone does it too
+        let c = cfg(|c| c.speed_mps = 1e-9);
+        assert!(matches!(c.reference(0.05, 1), Err(PathError::TooLong { .. })));
+    }
+
+    #[test]
+    fn the_largest_allowed_reference_is_built_and_one_more_is_not() {
+        // a 100 m line at 0.35 m/s and 20 Hz: 5715 steps; find a speed just inside the limit
+        let line = cfg(|c| c.kind = PathKind::Line);
+        let steps = MAX_REFERENCE_POINTS as f64 - 2.0 - 1.0;
+        let fits = cfg(|c| {
+            c.kind = PathKind::Line;
+            c.speed_mps = 100.0 / (steps * 0.05) * 1.000_001;
+        });
+        let r = fits.reference(0.05, 1).unwrap();
+        assert!(r.poses().len() <= MAX_REFERENCE_POINTS && r.poses().len() > MAX_REFERENCE_POINTS - 10);
+        let over = PathConfig { speed_mps: fits.speed_mps / 1.001, ..line };
+        assert!(matches!(over.reference(0.05, 1), Err(PathError::TooLong { .. })));
+    }
+
+    #[test]
+    fn far_and_degenerate_paths_are_errors() {
+        let c = cfg(|c| {
+            c.centre = [99_000.0, 0.0];
+            c.scale = 10_000.0;
+        });
+        let e = c.reference(0.05, 1).unwrap_err().to_string();
+        assert!(e.starts_with("path.centre") && e.contains("100000 m"), "{e}");
+        let dir = std::env::temp_dir().join(format!("obqac_path_degenerate_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("w.csv");
+        std::fs::write(&file, "x,y\n3,4\n3,4\n3,4\n").unwrap();
+        let c = cfg(|c| {
+            c.kind = PathKind::Csv;
+            c.csv_file = Some(file.clone());
+        });
+        let e = c.reference(0.05, 1).unwrap_err().to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(e.starts_with("path.csv_file") && e.contains("degenerate"), "{e}");
     }
 }

@@ -92,9 +92,27 @@ impl<'a> Walker<'a> {
 }
 
 impl Reference {
+    /// `(last_index, stored samples)` of a reference of a path `length` long: `K` and
+    /// `K + 1 + pad`, as [`Self::build`] lays them. In f64 so that absurd inputs do not overflow.
+    fn layout(length: f64, speed: f64, ts: f64, end: End, pad: usize) -> (f64, f64) {
+        let steps_per_lap = length / (speed * ts);
+        let last_index = match end {
+            End::Loop(laps) => (steps_per_lap * laps as f64).round(),
+            End::Stop => (steps_per_lap - 1e-9).ceil(),
+        };
+        (last_index, last_index + 1.0 + pad as f64)
+    }
+
+    /// How many samples [`Self::build`] would store (checked before building; see
+    /// `path::MAX_REFERENCE_POINTS`).
+    pub fn points_for(length: f64, speed: f64, ts: f64, end: End, pad: usize) -> f64 {
+        Self::layout(length, speed, ts, end, pad).1
+    }
+
     /// Resamples `line` at spacing `speed * ts`. `pad` extra samples follow the last reference
     /// (further along a looped path, or repeating the end point) so that a controller with a
-    /// preview of `pad` steps always has data.
+    /// preview of `pad` steps always has data. Allocates the samples once (32 B each); the caller
+    /// bounds their number with [`Self::points_for`].
     pub fn build(
         line: &Polyline,
         speed: f64,
@@ -108,27 +126,28 @@ impl Reference {
         let mut walker = Walker::new(line);
         let length = walker.length();
         let steps_per_lap = length / spacing;
-        let (last_index, total) = match end {
-            End::Loop(laps) => ((steps_per_lap * laps as f64).round() as usize, None),
-            End::Stop => ((steps_per_lap - 1e-9).ceil() as usize, Some(length)),
+        let (last_index, n) = Self::layout(length, speed, ts, end, pad);
+        let (last_index, n) = (last_index as usize, n as usize);
+        let total = match end {
+            End::Loop(_) => None,
+            End::Stop => Some(length),
         };
-        let n = last_index + 1 + pad;
-        let mut pts = Vec::with_capacity(n + 1);
-        for i in 0..=n {
+        let mut sample = |i: usize| {
             let s = i as f64 * spacing;
-            let s = match total {
+            walker.at(match total {
                 Some(l) => s.min(l),
                 None => s.rem_euclid(length),
-            };
-            pts.push(walker.at(s));
-        }
+            })
+        };
         let mut poses = Vec::with_capacity(n);
         let mut prev_heading: Option<f64> = None;
+        let mut here = sample(0);
         for i in 0..n {
-            let (x, y, z, file_h) = pts[i];
+            let next = sample(i + 1);
+            let (x, y, z, file_h) = here;
             let raw = match heading {
                 Heading::Tangent => {
-                    let (nx, ny, ..) = pts[i + 1];
+                    let (nx, ny, ..) = next;
                     if (nx - x).hypot(ny - y) > 1e-9 { Some((ny - y).atan2(nx - x)) } else { None }
                 }
                 Heading::FacePoint(f) => Some((f[1] - y).atan2(f[0] - x)),
@@ -144,6 +163,7 @@ impl Reference {
             };
             prev_heading = Some(theta);
             poses.push(State::new(theta, x, y, z.unwrap_or(z_default)));
+            here = next;
         }
         Self { poses, last_index, length_m: length, steps_per_lap, spacing_m: spacing, end }
     }

@@ -22,6 +22,11 @@ impl Polyline {
         Self { xy, z: None, heading: None }
     }
 
+    /// Length along the vertices, m.
+    pub fn length(&self) -> f64 {
+        self.xy.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum()
+    }
+
     /// True when the first and last vertices coincide (within 1 cm), so the path can be looped.
     pub fn is_closed(&self) -> bool {
         match (self.xy.first(), self.xy.last()) {

@@ -133,6 +133,8 @@ pub struct Engine {
     last_status: ControllerStatus,
     pending_flags: u32,
     stopping: bool,
+    /// Wake-up time of the previous cycle (stall detection).
+    last_wake_ns: Option<u64>,
     events: [Option<Event>; 8],
     n_events: usize,
 }
@@ -163,6 +165,7 @@ impl Engine {
             last_status: ControllerStatus::default(),
             pending_flags: 0,
             stopping: false,
+            last_wake_ns: None,
             events: [None; 8],
             n_events: 0,
         }
@@ -283,10 +286,17 @@ impl Engine {
             self.event(Event::Ctl { cycle: self.cycle, command, outcome });
         }
         self.note_state_change(before);
+        let recorder_errno = shared.recorder_errno.load(std::sync::atomic::Ordering::Relaxed);
         CtlReply {
             seq: req.seq,
             status: self.last_status,
             config_generation: self.prepared.generation,
+            accepted_generation: Shared::get(&shared.accepted_generation).max(self.prepared.generation),
+            config_digest: self.prepared.source_digest,
+            config_origin: self.prepared.source_origin,
+            recorder: shared.recorder_state.load(std::sync::atomic::Ordering::Relaxed),
+            recorder_errno,
+            _pad2: 0,
             reloads_processed: Shared::get(&shared.reloads_processed),
             reload_failures: Shared::get(&shared.reload_failures),
             telemetry_drops: Shared::get(&shared.telemetry_drops),
@@ -298,7 +308,7 @@ impl Engine {
             pid: std::process::id(),
             outcome: outcome as u8,
             command: req.command,
-            _pad: [0; 2],
+            _pad: 0,
         }
     }
 
@@ -319,6 +329,14 @@ impl Engine {
         }
     }
 
+    /// How much longer than one period ago the previous cycle woke up, ns (0 for the first cycle):
+    /// covers a stop anywhere in the loop, in its sleep as well as in a cycle.
+    fn stall_ns(&mut self, t_wake_ns: u64) -> u64 {
+        let gap = self.last_wake_ns.map_or(0, |t| t_wake_ns.saturating_sub(t));
+        self.last_wake_ns = Some(t_wake_ns);
+        gap.saturating_sub(self.prepared.period_ns())
+    }
+
     /// Adds skipped grid slots (counted in the status).
     pub fn add_missed(&mut self, slots: u64) {
         if slots > 0 {
@@ -331,6 +349,11 @@ impl Engine {
     /// `clock` is the monotonic clock (a parameter so that tests can drive time).
     pub fn end_cycle(&mut self, t_grid_ns: u64, t_wake_ns: u64, clock: impl Fn() -> u64) -> CycleOutput {
         let before = self.sm.state();
+        let stalled_ns = self.stall_ns(t_wake_ns);
+        if stalled_ns > self.prepared.max_stall_ns {
+            self.sm.stall();
+            self.event(Event::Stall { cycle: self.cycle, stalled_ns });
+        }
         let actions = self.sm.cycle(t_wake_ns);
         self.apply_actions(actions);
         let p = &mut *self.prepared;

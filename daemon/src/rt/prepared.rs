@@ -144,6 +144,12 @@ pub struct Prepared {
     pub toml: String,
     /// Generation (1 at start-up, +1 per applied reload), set by the reload thread.
     pub generation: u64,
+    /// Digest of the file this configuration was read from ([`ConfigFile::digest`]).
+    pub source_digest: u64,
+    /// Path of that file, as `CtlReply::config_origin` carries it.
+    pub source_origin: [[u8; 32]; 4],
+    /// A gap between cycles longer than this latches a stall hold, ns.
+    pub max_stall_ns: u64,
     /// Loop settings derived from the sections.
     pub pose: PoseConfig,
     /// State-machine settings.
@@ -179,6 +185,9 @@ impl Prepared {
             window: Vec::with_capacity(preview + 1),
             toml: file.to_toml(),
             generation: 1,
+            source_digest: file.digest(),
+            source_origin: obqac_ipc::origin_bytes(&file.origin),
+            max_stall_ns: ns(c.max_stall()),
             pose,
             state,
             cfg,

@@ -8,10 +8,13 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use obqac_ipc::config::{ConfigError, Validate, check_positive};
+use obqac_ipc::config::{ConfigError, Validate, check_range};
 use serde::{Deserialize, Serialize};
 
 use super::telemetry::CycleRecord;
+
+/// The smallest `recorder.max_file_mb`.
+pub const MIN_FILE_MB: f64 = 1.0;
 
 /// `[recorder]`: where and how the daemon records its cycles. All keys are restart-only.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,7 +38,9 @@ impl Default for RecorderConfig {
 
 impl Validate for RecorderConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        check_positive("recorder.max_file_mb", self.max_file_mb, 1e6)?;
+        // A file holds the configuration and ~1 kB per cycle: below 1 MiB it would rotate every
+        // few seconds (every cycle for a tiny value), flooding the directory.
+        check_range("recorder.max_file_mb", self.max_file_mb, MIN_FILE_MB, 1e6)?;
         if self.dir.as_os_str().is_empty() {
             return Err(ConfigError::invalid("recorder.dir", "\"\"", "must be a directory path"));
         }
@@ -70,6 +75,21 @@ pub enum RecorderError {
         /// The parser's message.
         reason: String,
     },
+}
+
+impl RecorderError {
+    /// The OS error number behind the error, when there is one (full disk, read-only directory).
+    pub fn os_error(&self) -> Option<i32> {
+        match self {
+            Self::Io { source, .. } => source.raw_os_error(),
+            Self::Mcap { reason, .. } => {
+                // The MCAP writer reports I/O failures as text ending in "(os error N)".
+                let n = reason.rsplit_once("(os error ")?.1.strip_suffix(')')?;
+                n.parse().ok()
+            }
+            Self::Json { .. } => None,
+        }
+    }
 }
 
 /// Topic of the cycle records.

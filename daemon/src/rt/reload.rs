@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use obqac_ipc::{ConfigFile, ControllerState, ControllerStatus};
+use obqac_ipc::{ConfigFile, ControllerState, ControllerStatus, RecorderState};
 
 use super::prepared::{DaemonConfig, PrepareError, Prepared};
 use super::recorder::{EventRecord, Recorder};
@@ -37,6 +37,15 @@ pub fn prepare_reload(
     Ok(Reloaded { prepared, restart_only })
 }
 
+/// Publishes "the recorder stopped" (and its OS error) to the loop's replies; returns the reason
+/// in words.
+fn stop_reason(shared: &Shared, e: &super::recorder::RecorderError) -> String {
+    let errno = e.os_error().unwrap_or(0);
+    shared.recorder_errno.store(errno, Ordering::Relaxed);
+    shared.recorder_state.store(RecorderState::Stopped as u8, Ordering::Relaxed);
+    e.to_string()
+}
+
 /// Names of the set hold-cause bits, joined by `+`.
 pub fn cause_names(causes: u32) -> String {
     let names: Vec<&str> = ControllerStatus::HOLD_CAUSE_NAMES
@@ -57,7 +66,11 @@ pub struct Supervisor {
     retired: rtrb::Consumer<Box<Prepared>>,
     telemetry: rtrb::Consumer<Telemetry>,
     recorder: Option<Recorder>,
+    /// Why the recorder stopped (None while it records or when it is disabled).
+    recorder_stopped: Option<String>,
     sd: SdNotify,
+    /// A valid configuration waiting for the loop to take the previous one (the newest wins).
+    queued: Option<Box<Prepared>>,
     pending: Option<(u64, String)>,
     last_deadline_log_ns: u64,
     suppressed_deadlines: u64,
@@ -67,7 +80,8 @@ pub struct Supervisor {
 }
 
 impl Supervisor {
-    /// The supervisor of a loop started with `running` (generation 1).
+    /// The supervisor of a loop started with `running` (generation 1). `recorder` is the
+    /// recorder, or why it could not start (`None` inside: recording is disabled).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         config_path: PathBuf,
@@ -76,9 +90,18 @@ impl Supervisor {
         to_loop: rtrb::Producer<Box<Prepared>>,
         retired: rtrb::Consumer<Box<Prepared>>,
         telemetry: rtrb::Consumer<Telemetry>,
-        recorder: Option<Recorder>,
+        recorder: Result<Option<Recorder>, super::recorder::RecorderError>,
         sd: SdNotify,
     ) -> Self {
+        shared.accepted_generation.store(1, Ordering::Relaxed);
+        let (recorder, recorder_stopped) = match recorder {
+            Ok(Some(r)) => {
+                shared.recorder_state.store(RecorderState::Recording as u8, Ordering::Relaxed);
+                (Some(r), None)
+            }
+            Ok(None) => (None, None),
+            Err(e) => (None, Some(stop_reason(&shared, &e))),
+        };
         Self {
             config_path,
             running,
@@ -88,7 +111,9 @@ impl Supervisor {
             retired,
             telemetry,
             recorder,
+            recorder_stopped,
             sd,
+            queued: None,
             pending: None,
             last_deadline_log_ns: 0,
             suppressed_deadlines: 0,
@@ -98,12 +123,14 @@ impl Supervisor {
         }
     }
 
-    /// Handles one reload request (SIGHUP or `ctl reload`).
+    /// Handles one reload request (SIGHUP or `ctl reload`): reads and builds the file; a valid
+    /// one goes to the loop, or waits for it when the loop has not taken the previous one yet
+    /// (then it replaces any configuration already waiting: the newest valid file wins).
     pub fn reload(&mut self) {
         self.sd.reloading();
+        // A configuration still waiting never ran: the next valid file takes its generation.
         let next = self.generation + 1;
-        let result = prepare_reload(&self.config_path, &self.running, next);
-        match result {
+        match prepare_reload(&self.config_path, &self.running, next) {
             Ok(r) => {
                 for key in &r.restart_only {
                     tracing::warn!(
@@ -111,26 +138,13 @@ impl Supervisor {
                         self.config_path.display()
                     );
                 }
-                let toml = r.prepared.toml.clone();
-                let cfg = r.prepared.cfg.clone();
-                match self.to_loop.push(r.prepared) {
-                    Ok(()) => {
-                        self.generation = next;
-                        self.running = cfg;
-                        self.pending = Some((next, toml));
-                        tracing::info!(
-                            "reload: {} is valid; generation {next} handed to the loop",
-                            self.config_path.display()
-                        );
-                    }
-                    Err(_) => {
-                        self.shared.reload_failures.fetch_add(1, Ordering::Relaxed);
-                        tracing::error!(
-                            "reload: the loop has not taken the previous configuration yet; try again"
-                        );
-                        self.sd.ready("running (reload refused: busy)");
-                    }
+                self.running = r.prepared.cfg.clone();
+                if self.queued.replace(r.prepared).is_some() {
+                    tracing::info!("reload: a newer valid file replaces the one waiting for the loop");
                 }
+                self.shared.accepted_generation.store(next, Ordering::Relaxed);
+                tracing::info!("reload: {} is valid; it runs as generation {next}", self.config_path.display());
+                self.hand_over();
             }
             Err(e) => {
                 self.shared.reload_failures.fetch_add(1, Ordering::Relaxed);
@@ -143,6 +157,41 @@ impl Supervisor {
             }
         }
         self.shared.reloads_processed.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Once the loop runs the generation handed to it last: records its configuration and tells
+    /// systemd.
+    fn ack_pending(&mut self) {
+        if let Some((generation, toml)) = self.pending.take() {
+            if Shared::get(&self.shared.generation) >= generation {
+                if let Some(rec) = self.recorder.as_mut() {
+                    let _ = rec.config(generation, &toml);
+                }
+                self.sd.ready(&format!("running generation {generation}"));
+            } else {
+                self.pending = Some((generation, toml));
+            }
+        }
+    }
+
+    /// Hands the waiting configuration to the loop once the ring has room (the loop takes at
+    /// most one per cycle).
+    fn hand_over(&mut self) {
+        self.ack_pending();
+        if self.to_loop.slots() == 0 || self.pending.is_some() {
+            return;
+        }
+        let Some(prepared) = self.queued.take() else { return };
+        let next = self.generation + 1;
+        let toml = prepared.toml.clone();
+        match self.to_loop.push(prepared) {
+            Ok(()) => {
+                self.generation = next;
+                self.pending = Some((next, toml));
+                tracing::info!("reload: generation {next} handed to the loop");
+            }
+            Err(rtrb::PushError::Full(p)) => self.queued = Some(p),
+        }
     }
 
     /// Drains the loop's telemetry into the recorder and the log, retires old configurations and
@@ -158,28 +207,21 @@ impl Supervisor {
                     if let Some(rec) = self.recorder.as_mut()
                         && let Err(e) = rec.cycle(&r)
                     {
-                        tracing::error!("recorder: {e}; recording stops");
-                        self.recorder = None;
+                        self.recorder_failed(&e);
                     }
                 }
                 Telemetry::Event(e) => self.event(e),
             }
         }
-        if let Some((generation, toml)) = self.pending.take() {
-            if Shared::get(&self.shared.generation) >= generation {
-                if let Some(rec) = self.recorder.as_mut() {
-                    let _ = rec.config(generation, &toml);
-                }
-                self.sd.ready(&format!("running generation {generation}"));
-            } else {
-                self.pending = Some((generation, toml));
-            }
-        }
+        self.ack_pending();
+        self.hand_over();
         let now = obqac_ipc::mono_ns();
         if now.saturating_sub(self.last_flush_ns) > 1_000_000_000 {
             self.last_flush_ns = now;
-            if let Some(rec) = self.recorder.as_mut() {
-                let _ = rec.flush();
+            if let Some(rec) = self.recorder.as_mut()
+                && let Err(e) = rec.flush()
+            {
+                self.recorder_failed(&e);
             }
             if self.suppressed_deadlines > 0 && now.saturating_sub(self.last_deadline_log_ns) > 1_000_000_000
             {
@@ -209,7 +251,11 @@ impl Supervisor {
                 } else {
                     tracing::info!("cycle {cycle}: {text}");
                 }
-                self.sd.status(&format!("{} (generation {})", to.name(), self.generation));
+                let recorder = match &self.recorder_stopped {
+                    Some(why) => format!("; recording stopped: {why}"),
+                    None => String::new(),
+                };
+                self.sd.status(&format!("{} (generation {}){recorder}", to.name(), self.generation));
                 (cycle, "state", text)
             }
             Event::Ctl { cycle, command, outcome } => {
@@ -249,6 +295,14 @@ impl Supervisor {
                 tracing::info!("cycle {cycle}: {text}");
                 (cycle, "reload", text)
             }
+            Event::Stall { cycle, stalled_ns } => {
+                let text = format!(
+                    "the loop stalled for {:.3} s (more than controller.max_stall_s): hold until an operator resume",
+                    stalled_ns as f64 * 1e-9
+                );
+                tracing::warn!("cycle {cycle}: {text}");
+                (cycle, "stall", text)
+            }
             Event::PublishFailed { cycle } => {
                 let text = "publishing the command failed".to_string();
                 tracing::error!("cycle {cycle}: {text}");
@@ -258,6 +312,15 @@ impl Supervisor {
         if let Some(rec) = self.recorder.as_mut() {
             let _ = rec.event(self.last_cycle_t_ns, &EventRecord { cycle, kind: kind.into(), text });
         }
+    }
+
+    /// The recorder failed: it stops, and `ctl status` and STATUS= say why from now on.
+    fn recorder_failed(&mut self, e: &super::recorder::RecorderError) {
+        let why = stop_reason(&self.shared, e);
+        tracing::error!("recorder: {e}; recording stops");
+        self.sd.status(&format!("running generation {}; recording stopped: {why}", self.generation));
+        self.recorder_stopped = Some(why);
+        self.recorder = None;
     }
 
     /// Closes the recorder (at exit).

@@ -158,6 +158,12 @@ impl StateMachine {
         }
     }
 
+    /// The loop stalled longer than its limit: tracking (or a hold) latches a stall hold, which
+    /// only an operator resume leaves (never an auto resume: the loop's own timing is in doubt).
+    pub fn stall(&mut self) {
+        self.force_hold(ControllerStatus::HOLD_STALL);
+    }
+
     /// A loop-initiated hold (a reload changed the path while tracking, or shutdown).
     pub fn force_hold(&mut self, cause: u32) {
         if matches!(self.state, ControllerState::Tracking | ControllerState::Hold) {
@@ -180,7 +186,8 @@ impl StateMachine {
                     && self.latched
                         & (ControllerStatus::HOLD_OPERATOR
                             | ControllerStatus::HOLD_RELOAD
-                            | ControllerStatus::HOLD_SHUTDOWN)
+                            | ControllerStatus::HOLD_SHUTDOWN
+                            | ControllerStatus::HOLD_STALL)
                         == 0
                     && self.healthy_long_enough(now_ns) =>
             {

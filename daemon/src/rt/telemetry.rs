@@ -151,6 +151,14 @@ pub enum Event {
         /// The path changed while tracking: the loop went to hold.
         held: bool,
     },
+    /// The loop stalled: the gap to the previous cycle exceeded a period by more than
+    /// `controller.max_stall_s`.
+    Stall {
+        /// Cycle.
+        cycle: u64,
+        /// How much longer than a period the gap was, ns.
+        stalled_ns: u64,
+    },
     /// Publishing failed.
     PublishFailed {
         /// Cycle.
@@ -185,6 +193,12 @@ pub struct Shared {
     pub telemetry_drops: AtomicU64,
     /// Generation the loop runs.
     pub generation: AtomicU64,
+    /// Generation the newest valid reload will run as (= `generation` once the loop took it).
+    pub accepted_generation: AtomicU64,
+    /// `obqac_ipc::RecorderState` as a byte, set by the non-RT thread.
+    pub recorder_state: std::sync::atomic::AtomicU8,
+    /// The OS error that stopped the recorder (0: none, or not an OS error).
+    pub recorder_errno: std::sync::atomic::AtomicI32,
     /// The loop has finished.
     pub loop_done: AtomicBool,
 }
