@@ -42,6 +42,11 @@ fn base_config(prefix: &str, dir: &Path, extra: &str) -> String {
 
 impl Daemon {
     fn start(name: &str, controller_extra: &str) -> Self {
+        Self::start_with(name, controller_extra, |_| {})
+    }
+
+    /// [`Self::start`], with `adjust` applied to the daemon's command first.
+    fn start_with(name: &str, controller_extra: &str, adjust: impl FnOnce(&mut Command)) -> Self {
         let prefix = format!("t_daemon_{name}_{}", std::process::id());
         let dir = std::env::temp_dir().join(&prefix);
         let _ = std::fs::remove_dir_all(&dir);
@@ -49,15 +54,15 @@ impl Daemon {
         let config = dir.join("obqac.toml");
         std::fs::write(&config, base_config(&prefix, &dir, controller_extra)).unwrap();
         let log = std::fs::File::create(dir.join("daemon.log")).unwrap();
-        let child = Command::new(env!("CARGO_BIN_EXE_obqac-controller"))
-            .arg("--config")
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_obqac-controller"));
+        cmd.arg("--config")
             .arg(&config)
             .env("RUST_LOG", "info")
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .unwrap();
+            .stderr(log);
+        adjust(&mut cmd);
+        let child = cmd.spawn().unwrap();
         let d = Self { child: Some(child), dir, config, ipc: IpcConfig { prefix } };
         d.wait_ready();
         d
@@ -521,4 +526,148 @@ fn a_second_daemon_on_the_same_prefix_refuses_to_start() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("another obqac-controller"));
     assert_eq!(ControllerState::from_u8(d.ctl(CtlCommand::Status).status.state), ControllerState::Idle);
+}
+
+/// Writes `text` as the daemon's file and sends SIGHUP.
+fn reload_with(d: &Daemon, controller_extra: &str) {
+    d.rewrite(controller_extra);
+    d.signal(libc::SIGHUP);
+}
+
+/// Polls `ctl status` until `f` holds, or panics after `timeout`.
+fn status_until(d: &Daemon, timeout: Duration, f: impl Fn(&obqac_ipc::CtlReply) -> bool) -> obqac_ipc::CtlReply {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let r = d.ctl(CtlCommand::Status);
+        if f(&r) {
+            return r;
+        }
+        assert!(Instant::now() < deadline, "condition not met; last reply {r:?}\n{}", d.log());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn a_sighup_with_a_path_implying_an_astronomical_reference_is_refused_and_tracking_goes_on() {
+    let d = Daemon::start("astro", "");
+    let _sensors = FakeSensors::start(&d.ipc, Source::Odometry);
+    let mut obs = Observer::new(&d.ipc);
+    obs.collect(Duration::from_millis(200));
+    d.ctl(CtlCommand::Start);
+    obs.until(Duration::from_millis(300), |c, _| c.hold == 0);
+    reload_with(&d, "[path]\nscale = 10000.0\nspeed_mps = 0.01\nend = \"loop\"\nlaps = 1000\n");
+    let r = status_until(&d, Duration::from_secs(5), |r| r.reloads_processed >= 1);
+    assert_eq!((r.reload_failures, r.config_generation), (1, 1), "{}", d.log());
+    assert!(d.log().contains("the reference would have"), "{}", d.log());
+    let (cmds, _) = obs.collect(Duration::from_millis(300));
+    assert!(cmds.iter().all(|c| c.hold == 0 && state(c) == ControllerState::Tracking), "tracking disturbed");
+    let (code, _, err) = d.ctl_cli("reload");
+    assert_eq!(code, 1);
+    assert!(err.contains("reload rejected") && err.contains("(limit 500000)"), "{err}");
+    assert_eq!(d.ctl(CtlCommand::Status).pid, d.pid() as u32, "the daemon is the one started");
+}
+
+#[test]
+fn reloads_12_ms_apart_are_coalesced_and_the_newest_valid_file_wins() {
+    let d = Daemon::start("coalesce", "");
+    let _sensors = FakeSensors::start(&d.ipc, Source::Odometry);
+    let mut obs = Observer::new(&d.ipc);
+    obs.collect(Duration::from_millis(200));
+    d.ctl(CtlCommand::Start);
+    obs.until(Duration::from_millis(300), |c, _| c.hold == 0);
+    for budget in ["0.011", "0.012", "0.013"] {
+        reload_with(&d, &format!("budget_s = {budget}\n"));
+        std::thread::sleep(Duration::from_millis(12));
+    }
+    let third = std::fs::read(&d.config).unwrap();
+    let r = status_until(&d, Duration::from_secs(5), |r| {
+        r.reloads_processed >= 3 && r.config_generation == r.accepted_generation
+    });
+    assert_eq!(r.reload_failures, 0, "{}", d.log());
+    assert!(!d.log().contains("try again"), "{}", d.log());
+    assert_eq!(r.config_digest, obqac_ipc::config::fnv1a64(&third), "the daemon does not run the newest file");
+    assert!((2..=4).contains(&r.config_generation), "generation {}", r.config_generation);
+    // `ctl reload` says which generation runs and from which file
+    let (code, out, err) = d.ctl_cli("reload");
+    assert_eq!(code, 0, "{err}");
+    let want = format!("is running, from {}", d.config.display());
+    assert!(out.starts_with("reloaded: generation ") && out.contains(&want), "{out}");
+    assert!(out.contains("the file on disk now"), "{out}");
+    let r = d.ctl(CtlCommand::Status);
+    assert_eq!(r.config_digest, obqac_ipc::config::fnv1a64(&third));
+    let (_, out, _) = d.ctl_cli("status");
+    assert!(out.contains(&format!("config file    {}", d.config.display())), "{out}");
+}
+
+#[test]
+fn a_stall_of_the_controller_holds_until_an_operator_resume() {
+    let d = Daemon::start("stall", "");
+    let _sensors = FakeSensors::start(&d.ipc, Source::Odometry);
+    let mut obs = Observer::new(&d.ipc);
+    obs.collect(Duration::from_millis(200));
+    d.ctl(CtlCommand::Start);
+    obs.until(Duration::from_millis(300), |c, _| c.hold == 0);
+    d.signal(libc::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(1));
+    d.signal(libc::SIGCONT);
+    obs.until(Duration::from_secs(2), |_, s| s.hold_causes & ControllerStatus::HOLD_STALL != 0);
+    // fresh inputs, no operator: it stays in hold (before the fix it ramped up by itself)
+    let (cmds, status) = obs.collect(Duration::from_millis(600));
+    assert!(cmds.iter().all(|c| c.hold == 1 && c.u == [0.0; 4]), "moved after a stall without a resume");
+    assert!(status.iter().all(|s| ControllerState::from_u8(s.state) == ControllerState::Hold));
+    assert!(d.log().contains("the loop stalled for"), "{}", d.log());
+    let (_, out, _) = d.ctl_cli("status");
+    assert!(out.contains("stall"), "{out}");
+    assert_eq!(CtlOutcome::from_u8(d.ctl(CtlCommand::Resume).outcome), CtlOutcome::Accepted);
+    obs.until(Duration::from_millis(500), |c, _| c.hold == 0 && state(c) == ControllerState::Tracking);
+}
+
+#[test]
+fn a_recorder_stopped_by_a_write_error_is_shown_in_ctl_status() {
+    use std::os::unix::process::CommandExt;
+    let d = Daemon::start_with("recfull", "", |cmd| {
+        // SAFETY: signal(2) is async-signal-safe and only changes the child: a write past the
+        // file size limit set below then fails with EFBIG instead of killing the process.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+                Ok(())
+            });
+        }
+    });
+    let (_, out, _) = d.ctl_cli("status");
+    assert!(out.contains("recorder       recording"), "{out}");
+    // A disk that fills up, as a file size limit (set once the shared memory exists: iceoryx2
+    // sizes its segments with ftruncate, which the limit would refuse).
+    let lim = libc::rlimit { rlim_cur: 48 * 1024, rlim_max: 48 * 1024 };
+    // SAFETY: prlimit(2) on our own child, with a valid struct and no old-limit pointer.
+    assert_eq!(unsafe { libc::prlimit(d.pid(), libc::RLIMIT_FSIZE, &lim, std::ptr::null_mut()) }, 0);
+    let _sensors = FakeSensors::start(&d.ipc, Source::Odometry);
+    let r = status_until(&d, Duration::from_secs(20), |r| r.recorder == obqac_ipc::RecorderState::Stopped as u8);
+    assert_eq!(r.recorder_errno, libc::EFBIG);
+    let (_, out, _) = d.ctl_cli("status");
+    assert!(out.contains("recorder       stopped: File too large"), "{out}");
+    // the loop runs on
+    let a = d.ctl(CtlCommand::Status).status.cycle;
+    status_until(&d, Duration::from_secs(2), |r| r.status.cycle > a + 5);
+}
+
+#[test]
+fn ctl_output_into_a_closed_pipe_ends_quietly() {
+    let d = Daemon::start("pipe", "");
+    for args in [&["ctl", "--config"][..], &["ctl", "--json", "--config"][..]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_obqac"))
+            .args(args)
+            .arg(&d.config)
+            .arg("status")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take()); // the reader goes away before anything is written
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
+        assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+    }
 }

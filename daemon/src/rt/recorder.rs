@@ -82,12 +82,7 @@ impl RecorderError {
     pub fn os_error(&self) -> Option<i32> {
         match self {
             Self::Io { source, .. } => source.raw_os_error(),
-            Self::Mcap { reason, .. } => {
-                // The MCAP writer reports I/O failures as text ending in "(os error N)".
-                let n = reason.rsplit_once("(os error ")?.1.strip_suffix(')')?;
-                n.parse().ok()
-            }
-            Self::Json { .. } => None,
+            Self::Mcap { .. } | Self::Json { .. } => None,
         }
     }
 }
@@ -164,7 +159,11 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RecorderError + '_ {
 }
 
 fn mcap_err(path: &Path) -> impl FnOnce(mcap::McapError) -> RecorderError + '_ {
-    move |e| RecorderError::Mcap { path: path.to_path_buf(), reason: e.to_string() }
+    move |e| match e {
+        // keep the OS error (a full disk, a read-only directory) so that it can be reported
+        mcap::McapError::Io(source) => RecorderError::Io { path: path.to_path_buf(), source },
+        e => RecorderError::Mcap { path: path.to_path_buf(), reason: e.to_string() },
+    }
 }
 
 const CSV_HEADER: &str = "cycle,t_grid_ns,t_wake_ns,t_pub_ns,lateness_ns,compute_ns,state,hold_causes,flags,\
