@@ -103,3 +103,16 @@ fn messages_blame_the_key_that_was_set_not_a_default() {
     assert_eq!(code, 2);
     assert!(text.contains("ipc.prefix") && text.len() < 2000, "{} characters echoed", text.len());
 }
+
+#[test]
+fn simulations_whose_logs_would_not_fit_in_memory_are_refused_before_running() {
+    for sub in ["sim", "compare"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_obqac"))
+            .args([sub, "--scenario", "paper-sim", "--trials", "100000"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{sub}: {err}");
+        assert!(err.contains("--trials = 100000") && err.contains("(limit 10000000)"), "{sub}: {err}");
+    }
+}

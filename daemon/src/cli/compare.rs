@@ -148,6 +148,7 @@ pub fn run(args: &CompareArgs) -> Result<(), super::CliError> {
     // Bad configuration or controller lists are the user's to fix: exit status 2.
     let usage = |e: anyhow::Error| super::CliError::Usage(format!("{e:#}"));
     let exp = experiment(args).map_err(usage)?;
+    exp.check_size(args.trials).map_err(super::CliError::usage)?;
     let specs = specs(args, &exp).map_err(usage)?;
     compare(args, &exp, &specs).map_err(super::CliError::Runtime)
 }

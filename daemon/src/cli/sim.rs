@@ -108,6 +108,7 @@ impl SimArgs {
 /// Runs `obqac sim`.
 pub fn run(args: &SimArgs) -> Result<(), CliError> {
     let exp = args.experiment()?;
+    exp.check_size(args.trials).map_err(CliError::usage)?;
     let spec = exp.spec(args.controller, args.horizon).map_err(CliError::usage)?;
     let setup = exp.run_setup();
     let (limits, ts) = (setup.limits, setup.ts);

@@ -1,7 +1,7 @@
 //! One simulated experiment assembled from a scenario, the user's configuration file and
 //! command-line overrides, validated together.
 
-use obqac_ipc::config::ConfigFile;
+use obqac_ipc::config::{ConfigError, ConfigFile};
 
 use super::run::RunSetup;
 use super::{Scenario, SimConfig};
@@ -26,6 +26,9 @@ pub struct Experiment {
     /// The reference trajectory.
     pub reference: Reference,
 }
+
+/// The most step records a simulation keeps in memory at once (about 1.5 GB).
+pub const MAX_STEP_RECORDS: usize = 10_000_000;
 
 impl Experiment {
     /// Lays `user` over the scenario's values (when given) and validates everything.
@@ -58,6 +61,35 @@ impl Experiment {
         horizon: Option<usize>,
     ) -> Result<ControllerSpec, BuildError> {
         ControllerSpec::from_config(kind.unwrap_or(self.control.controller.kind), &self.file, horizon)
+    }
+
+    /// Steps of one run at most: the reference plus, on a stopping path, the settling time.
+    pub fn max_steps(&self) -> usize {
+        let settle = match self.reference.end {
+            crate::path::End::Stop => (self.sim.settle_s / self.ts()).ceil() as usize,
+            crate::path::End::Loop(_) => 0,
+        };
+        self.reference.last_index + settle
+    }
+
+    /// Refuses `trials` runs of one controller whose step logs together would exceed
+    /// [`MAX_STEP_RECORDS`]: every run keeps its log until the figures are computed.
+    pub fn check_size(&self, trials: u64) -> Result<(), ConfigError> {
+        let records = trials as f64 * self.max_steps() as f64;
+        if records <= MAX_STEP_RECORDS as f64 {
+            return Ok(());
+        }
+        Err(ConfigError::invalid(
+            "--trials",
+            trials,
+            format!(
+                "{trials} trials of up to {} steps (the path, controller.period_s and sim.settle_s) would keep \
+                 {records:.0} step records of {} B (limit {MAX_STEP_RECORDS}); \
+                 use fewer trials or a shorter run",
+                self.max_steps(),
+                std::mem::size_of::<crate::analysis::metrics::StepRecord>()
+            ),
+        ))
     }
 
     /// The run set-up shared by all trials.
