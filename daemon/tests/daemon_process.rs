@@ -579,9 +579,12 @@ fn reloads_12_ms_apart_are_coalesced_and_the_newest_valid_file_wins() {
         reload_with(&d, &format!("budget_s = {budget}\n"));
         std::thread::sleep(Duration::from_millis(12));
     }
+    // SIGHUPs that arrive while one is being read merge into one: what counts is that the
+    // newest file runs and no valid one was refused
     let third = std::fs::read(&d.config).unwrap();
+    let newest = obqac_ipc::config::fnv1a64(&third);
     let r = status_until(&d, Duration::from_secs(5), |r| {
-        r.reloads_processed >= 3 && r.config_generation == r.accepted_generation
+        r.config_digest == newest && r.config_generation == r.accepted_generation
     });
     assert_eq!(r.reload_failures, 0, "{}", d.log());
     assert!(!d.log().contains("try again"), "{}", d.log());
@@ -670,4 +673,31 @@ fn ctl_output_into_a_closed_pipe_ends_quietly() {
         assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
         assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
     }
+}
+
+/// `VmHWM` (peak resident set) of a process, KiB.
+fn peak_rss_kib(pid: i32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let line = status.lines().find(|l| l.starts_with("VmHWM:")).unwrap();
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn the_largest_reference_and_a_burst_of_reloads_stay_within_the_stated_memory_bound() {
+    // a 100 m line at 20 Hz with about 490,000 reference points (the limit is 500,000)
+    let big = |speed: f64| format!("[path]\nkind = \"line\"\nspeed_mps = {speed}\n");
+    let d = Daemon::start("membound", &big(0.004_082));
+    for i in 0..6 {
+        reload_with(&d, &big(0.004_082 + 1e-6 * f64::from(i + 1)));
+        std::thread::sleep(Duration::from_millis(15));
+    }
+    let newest = obqac_ipc::config::fnv1a64(&std::fs::read(&d.config).unwrap());
+    let r = status_until(&d, Duration::from_secs(20), |r| {
+        r.config_digest == newest && r.config_generation == r.accepted_generation
+    });
+    assert_eq!(r.reload_failures, 0, "{}", d.log());
+    let peak = peak_rss_kib(d.pid());
+    eprintln!("peak RSS with the largest reference: {peak} KiB");
+    // README: at most 100 MiB whatever the configuration
+    assert!(peak < 100 * 1024, "peak RSS {peak} KiB");
 }
