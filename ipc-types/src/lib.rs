@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+pub mod cleanup;
 pub mod config;
 pub mod logging;
 pub mod pool_alloc;

@@ -2,19 +2,23 @@
 
 use std::time::Duration;
 
+use obqac_ipc::cleanup::PrefixGuard;
 use obqac_ipc::services::{GNSS_FIX, VELOCITY_COMMAND};
 use obqac_ipc::{
     ControllerState, GnssFix, IpcConfig, TopicPublisher, TopicSubscriber, VelocityCommand, create_node,
     mono_ns,
 };
 
-fn private_ipc(tag: &str) -> IpcConfig {
-    IpcConfig { prefix: format!("t_{tag}_{}", std::process::id()) }
+/// A private prefix and its guard; the guard must outlive every node of the prefix (declare it first).
+fn private_ipc(tag: &str) -> (PrefixGuard, IpcConfig) {
+    let guard = PrefixGuard::new(format!("t_{tag}_{}", std::process::id()));
+    let ipc = guard.ipc();
+    (guard, ipc)
 }
 
 #[test]
 fn newest_sample_reaches_a_subscriber_and_wakes_it() {
-    let ipc = private_ipc("pubsub");
+    let (_guard, ipc) = private_ipc("pubsub");
     let node = create_node(&ipc, "test_pub").unwrap();
     let sub_node = create_node(&ipc, "test_sub").unwrap();
     let publisher = TopicPublisher::new(&node, GNSS_FIX).unwrap();
@@ -31,8 +35,10 @@ fn newest_sample_reaches_a_subscriber_and_wakes_it() {
 
 #[test]
 fn prefixes_isolate_stacks() {
-    let a = create_node(&private_ipc("iso_a"), "a").unwrap();
-    let b = create_node(&private_ipc("iso_b"), "b").unwrap();
+    let (_guard_a, ipc_a) = private_ipc("iso_a");
+    let (_guard_b, ipc_b) = private_ipc("iso_b");
+    let a = create_node(&ipc_a, "a").unwrap();
+    let b = create_node(&ipc_b, "b").unwrap();
     let publisher = TopicPublisher::new(&a, VELOCITY_COMMAND).unwrap();
     let subscriber = TopicSubscriber::new(&b, VELOCITY_COMMAND).unwrap();
     publisher.publish(VelocityCommand::hold(1, mono_ns(), 1, ControllerState::Idle)).unwrap();
