@@ -75,9 +75,17 @@ fn far_degenerate_or_oversized_waypoint_files_are_refused() {
     refused(&d, &format!("[path]\nkind = \"csv\"\ncsv_file = \"{}\"\n", same.display()), &["degenerate"]);
     let big = d.0.join("big.csv");
     std::fs::File::create(&big).unwrap().set_len(64 * 1024 * 1024).unwrap();
-    refused(&d, &format!("[path]\nkind = \"csv\"\ncsv_file = \"{}\"\n", big.display()), &["larger than the limit"]);
+    refused(
+        &d,
+        &format!("[path]\nkind = \"csv\"\ncsv_file = \"{}\"\n", big.display()),
+        &["larger than the limit"],
+    );
     // a shape moved beyond the datum's tangent plane
-    refused(&d, "[path]\ncentre = [99990.0, 0.0]\nscale = 100.0\n", &["path.centre", "farther than 100000 m"]);
+    refused(
+        &d,
+        "[path]\ncentre = [99990.0, 0.0]\nscale = 100.0\n",
+        &["path.centre", "farther than 100000 m"],
+    );
     refused(&d, "[path]\ncentre = [1e7, 0.0]\n", &["path.centre[0] = 10000000", "[-100000, 100000]"]);
 }
 

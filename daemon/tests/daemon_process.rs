@@ -535,7 +535,11 @@ fn reload_with(d: &Daemon, controller_extra: &str) {
 }
 
 /// Polls `ctl status` until `f` holds, or panics after `timeout`.
-fn status_until(d: &Daemon, timeout: Duration, f: impl Fn(&obqac_ipc::CtlReply) -> bool) -> obqac_ipc::CtlReply {
+fn status_until(
+    d: &Daemon,
+    timeout: Duration,
+    f: impl Fn(&obqac_ipc::CtlReply) -> bool,
+) -> obqac_ipc::CtlReply {
     let deadline = Instant::now() + timeout;
     loop {
         let r = d.ctl(CtlCommand::Status);
@@ -588,7 +592,11 @@ fn reloads_12_ms_apart_are_coalesced_and_the_newest_valid_file_wins() {
     });
     assert_eq!(r.reload_failures, 0, "{}", d.log());
     assert!(!d.log().contains("try again"), "{}", d.log());
-    assert_eq!(r.config_digest, obqac_ipc::config::fnv1a64(&third), "the daemon does not run the newest file");
+    assert_eq!(
+        r.config_digest,
+        obqac_ipc::config::fnv1a64(&third),
+        "the daemon does not run the newest file"
+    );
     assert!((2..=4).contains(&r.config_generation), "generation {}", r.config_generation);
     // `ctl reload` says which generation runs and from which file
     let (code, out, err) = d.ctl_cli("reload");
@@ -646,7 +654,8 @@ fn a_recorder_stopped_by_a_write_error_is_shown_in_ctl_status() {
     // SAFETY: prlimit(2) on our own child, with a valid struct and no old-limit pointer.
     assert_eq!(unsafe { libc::prlimit(d.pid(), libc::RLIMIT_FSIZE, &lim, std::ptr::null_mut()) }, 0);
     let _sensors = FakeSensors::start(&d.ipc, Source::Odometry);
-    let r = status_until(&d, Duration::from_secs(20), |r| r.recorder == obqac_ipc::RecorderState::Stopped as u8);
+    let r =
+        status_until(&d, Duration::from_secs(20), |r| r.recorder == obqac_ipc::RecorderState::Stopped as u8);
     assert_eq!(r.recorder_errno, libc::EFBIG);
     let (_, out, _) = d.ctl_cli("status");
     assert!(out.contains("recorder       stopped: File too large"), "{out}");

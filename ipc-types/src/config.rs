@@ -155,7 +155,8 @@ impl ConfigFile {
     /// Reads (at most [`MAX_CONFIG_BYTES`]) and parses a file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         use std::io::Read;
-        let read_err = |e: std::io::Error| ConfigError::Read { path: path.to_path_buf(), reason: e.to_string() };
+        let read_err =
+            |e: std::io::Error| ConfigError::Read { path: path.to_path_buf(), reason: e.to_string() };
         let mut text = String::new();
         std::fs::File::open(path)
             .map_err(read_err)?
@@ -270,9 +271,11 @@ impl ConfigFile {
             return ConfigError::Invalid { key, value, allowed };
         }
         let set = match table {
-            Some(t) if !t.is_empty() => {
-                t.iter().map(|(k, v)| format!("{k} = {}", shorten(&v.to_string()))).collect::<Vec<_>>().join(", ")
-            }
+            Some(t) if !t.is_empty() => t
+                .iter()
+                .map(|(k, v)| format!("{k} = {}", shorten(&v.to_string())))
+                .collect::<Vec<_>>()
+                .join(", "),
             _ => "none".into(),
         };
         ConfigError::DefaultInvalid { key, value, allowed, section: section.to_string(), set }
@@ -283,7 +286,9 @@ impl ConfigFile {
 pub fn load_or_default(path: Option<&Path>) -> Result<ConfigFile, ConfigError> {
     match path {
         Some(p) => ConfigFile::load(p),
-        None => Ok(ConfigFile { origin: "<defaults>".into(), table: toml::Table::new(), digest: fnv1a64(b"") }),
+        None => {
+            Ok(ConfigFile { origin: "<defaults>".into(), table: toml::Table::new(), digest: fnv1a64(b"") })
+        }
     }
 }
 

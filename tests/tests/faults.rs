@@ -214,7 +214,8 @@ fn sighup_applies_a_valid_new_speed_without_a_missed_deadline_and_keeps_running_
     assert_eq!(ControllerState::from_u8(last.status.state), ControllerState::Tracking);
     // values each in range that together imply an astronomical reference: refused, not fatal
     let good = text.replace("speed_mps = 0.35", "speed_mps = 0.25");
-    let astro = good.replace("speed_mps = 0.25", "speed_mps = 0.00001\nlaps = 1000\nend = \"loop\"\nscale = 10000.0");
+    let astro =
+        good.replace("speed_mps = 0.25", "speed_mps = 0.00001\nlaps = 1000\nend = \"loop\"\nscale = 10000.0");
     std::fs::write(&path, &astro).unwrap();
     h.stack.proc("obqac-controller").unwrap().signal(libc::SIGHUP);
     h.wait_for(Duration::from_secs(5), "the second reload failure", |o| {
@@ -225,13 +226,15 @@ fn sighup_applies_a_valid_new_speed_without_a_missed_deadline_and_keeps_running_
     assert_eq!(ControllerState::from_u8(r.status.state), ControllerState::Tracking);
     // three valid files 12 ms apart: none is dropped, the newest runs
     for lateness in ["0.049", "0.048", "0.047"] {
-        std::fs::write(&path, good.replace("max_lateness_s = 0.05", &format!("max_lateness_s = {lateness}"))).unwrap();
+        std::fs::write(&path, good.replace("max_lateness_s = 0.05", &format!("max_lateness_s = {lateness}")))
+            .unwrap();
         h.stack.proc("obqac-controller").unwrap().signal(libc::SIGHUP);
         std::thread::sleep(Duration::from_millis(12));
     }
     let newest = obqac_ipc::config::fnv1a64(&std::fs::read(&path).unwrap());
     h.wait_for(Duration::from_secs(5), "the newest file running", |o| {
-        o.ctl(CtlCommand::Status).is_ok_and(|r| r.config_digest == newest && r.config_generation == r.accepted_generation)
+        o.ctl(CtlCommand::Status)
+            .is_ok_and(|r| r.config_digest == newest && r.config_generation == r.accepted_generation)
     });
     let r = h.obs.ctl(CtlCommand::Status).unwrap();
     assert_eq!(r.reload_failures, last.reload_failures + 1, "a valid reload was refused");

@@ -6,7 +6,8 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
 use obqac_ipc::{
-    ControllerState, CtlClient, CtlCommand, CtlOutcome, CtlReply, IpcConfig, NEVER, RecorderState, create_node,
+    ControllerState, CtlClient, CtlCommand, CtlOutcome, CtlReply, IpcConfig, NEVER, RecorderState,
+    create_node,
 };
 
 use super::{CliError, load_config};

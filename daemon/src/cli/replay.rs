@@ -120,7 +120,10 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
         crate::outln!("bit-identical     {}", r.identical);
         crate::outln!(
             "max |du|          {:.3e}, {:.3e}, {:.3e}, {:.3e}",
-            r.max_abs_diff[0], r.max_abs_diff[1], r.max_abs_diff[2], r.max_abs_diff[3]
+            r.max_abs_diff[0],
+            r.max_abs_diff[1],
+            r.max_abs_diff[2],
+            r.max_abs_diff[3]
         );
         if r.skipped_before_reset > 0 {
             crate::outln!(

@@ -170,7 +170,11 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
         crate::outln!("wake-up lateness       {}", d(&stats.lateness_ns));
         crate::outln!("compute                {}", d(&stats.compute_ns));
         crate::outln!("wake -> published      {}", d(&stats.wake_to_publish_ns));
-        crate::outln!("deadline misses        {} ({} skipped slots)", stats.deadline_misses, stats.skipped_slots);
+        crate::outln!(
+            "deadline misses        {} ({} skipped slots)",
+            stats.deadline_misses,
+            stats.skipped_slots
+        );
         let states: Vec<String> = stats.states.iter().map(|(s, n)| format!("{s} {n}")).collect();
         crate::outln!("cycles per state       {}", states.join(", "));
         for (c, n) in &stats.hold_causes {
@@ -185,7 +189,10 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
             crate::outln!("RMS position error     {:.4} m", m.rms_pos_err_m);
             crate::outln!("RMS heading error      {:.4} rad", m.rms_heading_err_rad);
             crate::outln!("final position error   {:.4} m", m.final_pos_err_m);
-            crate::outln!("reach step             {}", m.reach_step.map_or("never".into(), |s| s.to_string()));
+            crate::outln!(
+                "reach step             {}",
+                m.reach_step.map_or("never".into(), |s| s.to_string())
+            );
             crate::outln!("constraint violations  {}", m.constraint_violations);
         }
         if rec.truncated {

@@ -222,12 +222,14 @@ impl PathConfig {
         };
         line.transform(self.scale, self.rotation_rad, self.centre);
         let source_key = if self.kind == PathKind::Csv { "csv_file" } else { "scale" };
-        if let Some(p) = line.xy.iter().find(|p| !(p[0].abs() <= MAX_COORDINATE_M && p[1].abs() <= MAX_COORDINATE_M)) {
+        if let Some(p) =
+            line.xy.iter().find(|p| !(p[0].abs() <= MAX_COORDINATE_M && p[1].abs() <= MAX_COORDINATE_M))
+        {
             let source_key = if self.kind == PathKind::Csv { "csv_file" } else { "centre" };
             return Err(PathError::OutOfRange { source_key, x: p[0], y: p[1], limit: MAX_COORDINATE_M });
         }
         let length_m = line.length();
-        if !(length_m >= MIN_PATH_LENGTH_M) {
+        if length_m.is_nan() || length_m < MIN_PATH_LENGTH_M {
             return Err(PathError::Degenerate { source_key, length_m });
         }
         if self.heading == HeadingMode::File && line.heading.is_none() {
@@ -278,7 +280,9 @@ impl PathConfig {
             PathKind::Csv => {
                 format!("path.csv_file = {:?}", self.csv_file.as_deref().unwrap_or(std::path::Path::new("")))
             }
-            kind => format!("path.kind = {:?}, path.scale = {}", format!("{kind:?}").to_lowercase(), self.scale),
+            kind => {
+                format!("path.kind = {:?}, path.scale = {}", format!("{kind:?}").to_lowercase(), self.scale)
+            }
         };
         let laps = match self.end {
             EndMode::Loop => format!(", path.laps = {} (end = \"loop\")", self.laps),
@@ -322,7 +326,8 @@ mod tests {
         let PathError::TooLong { points, limit, .. } = &e else { panic!("{e}") };
         assert!(*points > 1e10 && *limit == MAX_REFERENCE_POINTS, "{e}");
         let msg = e.to_string();
-        for key in ["path.scale = 10000", "path.laps = 1000", "path.speed_mps = 0.01", "controller.period_s"] {
+        for key in ["path.scale = 10000", "path.laps = 1000", "path.speed_mps = 0.01", "controller.period_s"]
+        {
             assert!(msg.contains(key), "{key} missing: {msg}");
         }
         assert!(msg.starts_with("path.*: the reference would have"), "{msg}");

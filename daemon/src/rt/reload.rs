@@ -143,7 +143,10 @@ impl Supervisor {
                     tracing::info!("reload: a newer valid file replaces the one waiting for the loop");
                 }
                 self.shared.accepted_generation.store(next, Ordering::Relaxed);
-                tracing::info!("reload: {} is valid; it runs as generation {next}", self.config_path.display());
+                tracing::info!(
+                    "reload: {} is valid; it runs as generation {next}",
+                    self.config_path.display()
+                );
                 self.hand_over();
             }
             Err(e) => {
