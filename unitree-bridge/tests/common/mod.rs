@@ -1,5 +1,10 @@
 //! Shared harness of the end-to-end tests: real processes, real UDP on 127.0.0.1 (ports picked by
 //! the kernel), a private iceoryx2 prefix per test, and polling with deadlines instead of sleeps.
+//!
+//! Each [`Stack`] guards its prefix ([`PrefixGuard`]): when the stack drops, whatever the prefix's
+//! processes left in `/dev/shm` and `/tmp/iceoryx2` is cleaned up, and the test fails if anything
+//! stays. Declare the stack before every [`Proc`] and every iceoryx2 node of its prefix, so that
+//! those drop (stopped and reaped) first.
 
 #![allow(dead_code)]
 
@@ -12,26 +17,32 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use obqac_ipc::IpcConfig;
+use obqac_ipc::cleanup::PrefixGuard;
 use obqac_unitree::codec::{HIGH_CMD_LEN, HighCmd, HighState, WireCrc};
 
 pub const BRIDGE: &str = env!("CARGO_BIN_EXE_obqac-bridge");
 pub const FAKE_GO1: &str = env!("CARGO_BIN_EXE_obqac-fake-go1");
 
-/// A private stack: a config file with its own iceoryx2 prefix, removed on drop.
+/// A private stack: a config file with its own iceoryx2 prefix. On drop the file is removed and the
+/// prefix is cleaned and checked for leftovers (the test fails if any remain): declare it before
+/// the stack's processes and nodes.
 pub struct Stack {
     pub name: String,
     pub ipc: IpcConfig,
     pub config: PathBuf,
+    /// Last field: drops after everything else of the stack.
+    _guard: PrefixGuard,
 }
 
 impl Stack {
     /// `sections` is TOML appended after `[ipc]` (e.g. a `[bridge]` and a `[fake_go1]` section).
     pub fn new(name: &str, sections: &str) -> Self {
         let pid = std::process::id();
-        let ipc = IpcConfig { prefix: format!("t_bridge_{name}_{pid}") };
+        let guard = PrefixGuard::new(format!("t_bridge_{name}_{pid}"));
+        let ipc = guard.ipc();
         let config = std::env::temp_dir().join(format!("obqac_{name}_{pid}.toml"));
         std::fs::write(&config, format!("[ipc]\nprefix = \"{}\"\n\n{sections}\n", ipc.prefix)).unwrap();
-        Self { name: name.to_string(), ipc, config }
+        Self { name: name.to_string(), ipc, config, _guard: guard }
     }
 
     fn log_path(&self, what: &str) -> PathBuf {
