@@ -1,5 +1,10 @@
 //! Shared helpers of the process-level tests: a temp dir with a config file and a unique
 //! iceoryx2 prefix, spawned binaries killed on drop, and polling with deadlines.
+//!
+//! Each [`Stack`] guards its prefix ([`PrefixGuard`]): after it has killed and reaped its children
+//! it cleans up what the prefix left in `/dev/shm` and `/tmp/iceoryx2`, and fails the test if
+//! anything stays. The test's own iceoryx2 nodes in the prefix must drop first: declare them after
+//! the stack.
 
 #![allow(dead_code)]
 
@@ -7,12 +12,17 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// A test's processes and files. Children are killed and reaped on drop, even on panic.
+use obqac_ipc::cleanup::PrefixGuard;
+
+/// A test's processes and files. Children are killed and reaped on drop, even on panic; then the
+/// prefix is cleaned and checked for leftovers.
 pub struct Stack {
     pub dir: tempfile::TempDir,
     pub config: PathBuf,
     pub prefix: String,
     children: Vec<(String, Child)>,
+    /// Last field: fields drop after `Drop::drop` (which reaps the children), in this order.
+    _guard: PrefixGuard,
 }
 
 impl Stack {
@@ -27,7 +37,8 @@ impl Stack {
         );
         let config = dir.path().join("config.toml");
         std::fs::write(&config, text).unwrap();
-        Self { dir, config, prefix, children: vec![] }
+        let _guard = PrefixGuard::new(prefix.as_str());
+        Self { dir, config, prefix, children: vec![], _guard }
     }
 
     pub fn path(&self, name: &str) -> PathBuf {
