@@ -169,6 +169,9 @@ pub struct ImuConfig {
     pub reopen_min_s: f64,
     /// Longest reopen delay, s.
     pub reopen_max_s: f64,
+    /// Accept ASCII messages without a checksum (`*XX` or no `*`), for a sensor whose checksums
+    /// are switched off. A checksum that is present must always be valid.
+    pub accept_ascii_without_checksum: bool,
 }
 
 impl Default for ImuConfig {
@@ -185,6 +188,7 @@ impl Default for ImuConfig {
             status_period_s: 1.0,
             reopen_min_s: 0.1,
             reopen_max_s: 2.0,
+            accept_ascii_without_checksum: false,
         }
     }
 }
@@ -469,5 +473,15 @@ mod tests {
         assert!(bad.section::<GpsConfig>("gps").unwrap_err().to_string().starts_with("gps.min_quality"));
         let bad = ConfigFile::parse("[fake_sensors]\nimu_vanish = [[2, 1]]\n", "t.toml").unwrap();
         assert!(bad.section::<FakeSensorsConfig>("fake_sensors").is_err());
+    }
+
+    #[test]
+    fn ascii_without_checksum_is_an_explicit_bool() {
+        assert!(!ImuConfig::default().accept_ascii_without_checksum);
+        let f = ConfigFile::parse("[imu]\naccept_ascii_without_checksum = true\n", "t.toml").unwrap();
+        assert!(f.section::<ImuConfig>("imu").unwrap().accept_ascii_without_checksum);
+        let bad = ConfigFile::parse("[imu]\naccept_ascii_without_checksum = \"yes\"\n", "t.toml").unwrap();
+        let e = bad.section::<ImuConfig>("imu").unwrap_err().to_string();
+        assert!(e.contains("accept_ascii_without_checksum"), "{e}");
     }
 }

@@ -21,11 +21,14 @@ pub enum Reject {
     Syntax,
     /// A VectorNav binary layout this decoder cannot size or does not know.
     UnsupportedLayout,
+    /// Well-formed, but a value is physically implausible (see [`crate::plausibility`]): the
+    /// position or attitude is not published.
+    Implausible,
 }
 
 impl Reject {
     /// All reasons, in the order of [`RejectCounts::counts`].
-    pub const ALL: [Reject; 7] = [
+    pub const ALL: [Reject; 8] = [
         Reject::Checksum,
         Reject::NoChecksum,
         Reject::Truncated,
@@ -33,6 +36,7 @@ impl Reject {
         Reject::Overlong,
         Reject::Syntax,
         Reject::UnsupportedLayout,
+        Reject::Implausible,
     ];
 
     /// Short name for logs and summaries.
@@ -45,6 +49,7 @@ impl Reject {
             Reject::Overlong => "overlong",
             Reject::Syntax => "syntax",
             Reject::UnsupportedLayout => "unsupported_layout",
+            Reject::Implausible => "implausible",
         }
     }
 
@@ -59,7 +64,7 @@ pub struct RejectCounts {
     /// Frames accepted (checksum and fields fine), including types that are then ignored.
     pub ok: u64,
     /// Rejected frames per [`Reject`] reason.
-    pub counts: [u64; 7],
+    pub counts: [u64; Reject::ALL.len()],
     /// Bytes outside any frame (line ends excluded).
     pub garbage_bytes: u64,
 }

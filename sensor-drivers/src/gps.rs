@@ -9,6 +9,7 @@ use crate::config::GpsConfig;
 use crate::framing::{Reject, RejectCounts, RxBuffer, Step};
 use crate::geodesy::Datum;
 use crate::nmea::{self, Gga, Gst, Sentence, frame};
+use crate::plausibility::{self, Implausible};
 use crate::ratelog::RateLimit;
 
 /// Rank of a GGA quality for the gate: none/DR/manual/sim 0, GPS 1, DGPS/PPS/SBAS 2, RTK float 3,
@@ -125,6 +126,19 @@ pub fn fix_from_gga(
     datum: &Datum,
     gst_max_age_s: f64,
 ) -> GnssFix {
+    fix_from_gga_checked(gga, state, gate, datum, gst_max_age_s).0
+}
+
+/// [`fix_from_gga`], also saying why a position was withheld as physically implausible (see
+/// [`crate::plausibility`]): such a fix carries no position (lat/lon/altitude/ENU are NaN, like
+/// quality 0) and is never valid, but keeps its quality, time and the other fields.
+pub fn fix_from_gga_checked(
+    gga: &Gga,
+    state: &EpochState,
+    gate: &Gate,
+    datum: &Datum,
+    gst_max_age_s: f64,
+) -> (GnssFix, Option<Implausible>) {
     let quality = gga.quality.unwrap_or(0);
     let mut fix = GnssFix {
         utc_time_s: gga.utc_s.unwrap_or(f64::NAN),
@@ -136,17 +150,28 @@ pub fn fix_from_gga(
         station_id: gga.station_id.unwrap_or(0),
         ..GnssFix::default()
     };
+    let mut implausible = None;
     // Never a position from quality 0 (or an unknown quality): receivers repeat stale ones.
     if let (true, Some(lat), Some(lon)) = (quality_rank(quality) > 0, gga.lat_deg, gga.lon_deg) {
-        fix.lat_deg = lat;
-        fix.lon_deg = lon;
-        fix.alt_msl_m = gga.alt_msl_m.unwrap_or(f64::NAN);
-        fix.geoid_sep_m = gga.geoid_sep_m.unwrap_or(f64::NAN);
         let h = gga.alt_msl_m.map(|a| a + gga.geoid_sep_m.unwrap_or(0.0));
-        let enu = datum.to_enu(lat, lon, h.unwrap_or(datum.height_m));
-        fix.enu = [enu[0], enu[1], if h.is_some() { enu[2] } else { f64::NAN }];
-        if gate.accepts(quality, gga.correction_age_s) && fix.enu.iter().take(2).all(|v| v.is_finite()) {
-            fix.flags |= GnssFix::FLAG_POSITION_VALID;
+        let checked = plausibility::check_gga(gga).and_then(|()| {
+            let enu = datum.to_enu(lat, lon, h.unwrap_or(datum.height_m));
+            let mut with_enu = fix;
+            with_enu.enu = [enu[0], enu[1], if h.is_some() { enu[2] } else { f64::NAN }];
+            plausibility::check_enu(&with_enu, h.is_some()).map(|()| with_enu.enu)
+        });
+        match checked {
+            Ok(enu) => {
+                fix.lat_deg = lat;
+                fix.lon_deg = lon;
+                fix.alt_msl_m = gga.alt_msl_m.unwrap_or(f64::NAN);
+                fix.geoid_sep_m = gga.geoid_sep_m.unwrap_or(f64::NAN);
+                fix.enu = enu;
+                if gate.accepts(quality, gga.correction_age_s) {
+                    fix.flags |= GnssFix::FLAG_POSITION_VALID;
+                }
+            }
+            Err(why) => implausible = Some(why),
         }
     }
     if let Some(g) = state.gst_for(gga.utc_s, gst_max_age_s) {
@@ -160,7 +185,7 @@ pub fn fix_from_gga(
     if state.last_velocity_time.is_some() && state.last_velocity_time == gga.utc_s {
         fix.flags |= GnssFix::FLAG_HAS_VELOCITY;
     }
-    fix
+    (fix, implausible)
 }
 
 /// What a decoded frame was, for callers that want more than fixes (tests, the corpus check).
@@ -186,6 +211,7 @@ pub struct GpsDecoder {
     gst_max_age_s: f64,
     seq: u64,
     log_limit: RateLimit,
+    implausible_log: RateLimit,
 }
 
 impl GpsDecoder {
@@ -205,6 +231,7 @@ impl GpsDecoder {
             gst_max_age_s,
             seq: 0,
             log_limit: RateLimit::new(1_000_000_000),
+            implausible_log: RateLimit::new(1_000_000_000),
         }
     }
 
@@ -245,6 +272,7 @@ impl GpsDecoder {
                         &self.datum,
                         self.gst_max_age_s,
                         &mut self.log_limit,
+                        &mut self.implausible_log,
                         &mut on_event,
                     );
                     self.rx.consume(consumed);
@@ -286,6 +314,7 @@ impl GpsDecoder {
         datum: &Datum,
         gst_max_age_s: f64,
         log_limit: &mut RateLimit,
+        implausible_log: &mut RateLimit,
         on_event: &mut impl FnMut(GpsEvent<'_>),
     ) {
         let Some((body, _)) = frame::split_sentence(line) else { return };
@@ -300,10 +329,22 @@ impl GpsDecoder {
                 return;
             }
         };
-        counts.ok += 1;
         match &sentence {
             Sentence::Gga(g) => {
-                let mut fix = fix_from_gga(g, state, gate, datum, gst_max_age_s);
+                let (mut fix, implausible) = fix_from_gga_checked(g, state, gate, datum, gst_max_age_s);
+                match implausible {
+                    None => counts.ok += 1,
+                    Some(why) => {
+                        counts.reject(Reject::Implausible);
+                        if let Some(n) = implausible_log.allow(t_ns) {
+                            tracing::warn!(
+                                suppressed = n,
+                                "implausible GGA: {why}; position withheld (fix published as invalid): {:?}",
+                                printable(line)
+                            );
+                        }
+                    }
+                }
                 fix.t_rx_ns = t_ns;
                 fix.seq = *seq;
                 *seq += 1;
@@ -325,6 +366,7 @@ impl GpsDecoder {
             Sentence::Gst(g) => state.last_gst = Some(*g),
             _ => {}
         }
+        counts.ok += 1;
         on_event(GpsEvent::Sentence(&sentence, line));
     }
 }
@@ -395,6 +437,38 @@ mod tests {
         let f = fixes(&mut decoder(1), none)[0];
         assert!(!f.position_valid() && f.lat_deg.is_nan() && f.enu[0].is_nan());
         assert_eq!(f.quality, 0);
+    }
+
+    fn sentence(body: &str) -> String {
+        format!("${body}*{:02X}\r\n", frame::xor_checksum(body.as_bytes()))
+    }
+
+    #[test]
+    fn implausible_heights_withhold_the_position_and_are_counted() {
+        let base = "GNGGA,133859.80,4134.50180205,N,09345.03586649,W,4,19,0.7,";
+        let mut d = decoder(4);
+        for tail in [
+            "280.827,M,-100000000000000000,M,5.8,0002",
+            "100000000000000000,M,-31.442,M,5.8,0002",
+            "-6400000,M,-31.442,M,5.8,0002",
+            "280.827,M,-121.0,M,5.8,0002",
+            "10000.5,M,0.0,M,5.8,0002",
+        ] {
+            let f = fixes(&mut d, &sentence(&format!("{base}{tail}")));
+            assert_eq!(f.len(), 1, "{tail}: the fix is still published");
+            let f = f[0];
+            assert!(!f.position_valid(), "{tail}");
+            assert!(f.lat_deg.is_nan() && f.alt_msl_m.is_nan() && f.enu.iter().all(|v| v.is_nan()), "{tail}");
+            assert_eq!((f.quality, f.sats), (4, 19));
+        }
+        let hdop = sentence(
+            "GNGGA,133859.80,4134.50180205,N,09345.03586649,W,4,19,150.0,280.827,M,-31.442,M,5.8,0002",
+        );
+        assert!(!fixes(&mut d, &hdop)[0].position_valid());
+        assert_eq!((d.counts.get(Reject::Implausible), d.counts.ok), (6, 0));
+        // The decoder goes on: the next plausible fix is valid.
+        assert!(fixes(&mut d, RTK4)[0].position_valid());
+        assert_eq!(d.counts.ok, 1);
     }
 
     #[test]

@@ -3,12 +3,13 @@
 
 use obqac_ipc::{ImuSample, NEVER};
 
+use crate::config::ImuConfig;
 use crate::frames::{Mounting, ypr_deg_of_quat_xyzw};
 use crate::framing::{Reject, RejectCounts, RxBuffer, Step};
 use crate::gps::printable;
-use crate::nmea::frame::split_sentence;
+use crate::plausibility::{self, Implausible};
 use crate::ratelog::RateLimit;
-use crate::vectornav::ascii::{self, AsciiMessage, RegisterReply};
+use crate::vectornav::ascii::{self, AsciiMessage, RegisterReply, Unchecked};
 use crate::vectornav::binary::{self, BinaryPacket, MAX_PACKET};
 use crate::vectornav::frame::{self, Kind};
 use crate::vectornav::{INS_STATUS_ERRORS, ins_mode, mask_ins_status};
@@ -50,7 +51,8 @@ pub enum ImuEvent {
     DeviceError(u8),
 }
 
-/// The sample fields common to every source, filled from sensor-frame values.
+/// The sample fields common to every source, filled from sensor-frame values after the
+/// plausibility checks ([`crate::plausibility`]): any value out of range refuses the whole sample.
 fn fill(
     s: &mut ImuSample,
     m: &Mounting,
@@ -58,8 +60,11 @@ fn fill(
     gyro: Option<[f64; 3]>,
     accel: Option<[f64; 3]>,
     status: Option<u16>,
-) {
-    if let Some(ypr) = ypr_deg.filter(|v| v.iter().all(|x| x.is_finite())) {
+) -> Result<(), Implausible> {
+    let ypr = ypr_deg.map(plausibility::check_ypr_deg).transpose()?;
+    let gyro = gyro.map(plausibility::check_gyro).transpose()?;
+    let accel = accel.map(plausibility::check_accel).transpose()?;
+    if let Some(ypr) = ypr {
         let a = m.attitude_from_ypr_deg(ypr);
         s.ypr_ned_deg = ypr;
         s.heading_enu_rad = a.heading_enu;
@@ -67,11 +72,11 @@ fn fill(
         s.pitch_rad = a.pitch_flu;
         s.flags |= ImuSample::FLAG_HAS_ATTITUDE;
     }
-    if let Some(g) = gyro.filter(|v| v.iter().all(|x| x.is_finite())) {
+    if let Some(g) = gyro {
         s.gyro_flu = m.body_vector(g);
         s.flags |= ImuSample::FLAG_HAS_GYRO;
     }
-    if let Some(a) = accel.filter(|v| v.iter().all(|x| x.is_finite())) {
+    if let Some(a) = accel {
         s.accel_flu = m.body_vector(a);
     }
     if let Some(raw) = status {
@@ -83,41 +88,65 @@ fn fill(
             s.flags |= ImuSample::FLAG_SENSOR_ERROR;
         }
     }
+    Ok(())
 }
 
 fn f3(v: Option<[f32; 3]>) -> Option<[f64; 3]> {
     v.map(|a| a.map(f64::from))
 }
 
-/// Sample of a decoded binary packet; `None` when it carries none of the attitude/rate fields.
-pub fn sample_from_binary(p: &BinaryPacket, m: &Mounting) -> Option<ImuSample> {
-    let ypr = f3(p.ypr_deg).or_else(|| p.quaternion_xyzw.map(|q| ypr_deg_of_quat_xyzw(q.map(f64::from))));
-    if ypr.is_none() && p.angular_rate.is_none() {
-        return None;
-    }
-    let mut s = ImuSample { sensor_time_ns: p.time_startup_ns.unwrap_or(NEVER), ..ImuSample::default() };
-    fill(&mut s, m, ypr, f3(p.angular_rate), f3(p.accel), p.ins_status);
-    Some(s)
+/// Yaw, pitch, roll (degrees) of a quaternion that is a unit one within
+/// [`plausibility::QUAT_NORM_TOL`] (normalised first).
+fn ypr_of_quaternion(q: [f64; 4]) -> Result<[f64; 3], Implausible> {
+    plausibility::unit_quaternion(q).map(ypr_deg_of_quat_xyzw)
 }
 
-/// Sample of an ASCII message, with its source and GPS time of week; `None` for other messages.
-pub fn sample_from_ascii(msg: &AsciiMessage, m: &Mounting) -> Option<(ImuSample, Source, Option<f64>)> {
+/// Sample of a decoded binary packet; `Ok(None)` when it carries none of the attitude/rate
+/// fields, an error when a value is implausible (a quaternion the packet carries is checked even
+/// when its yaw/pitch/roll are used).
+pub fn sample_from_binary(p: &BinaryPacket, m: &Mounting) -> Result<Option<ImuSample>, Implausible> {
+    let quat = p.quaternion_xyzw.map(|q| plausibility::unit_quaternion(q.map(f64::from))).transpose()?;
+    let ypr = f3(p.ypr_deg).or_else(|| quat.map(ypr_deg_of_quat_xyzw));
+    if ypr.is_none() && p.angular_rate.is_none() {
+        return Ok(None);
+    }
+    let mut s = ImuSample { sensor_time_ns: p.time_startup_ns.unwrap_or(NEVER), ..ImuSample::default() };
+    fill(&mut s, m, ypr, f3(p.angular_rate), f3(p.accel), p.ins_status)?;
+    Ok(Some(s))
+}
+
+/// Sample of an ASCII message, with its source and GPS time of week; `Ok(None)` for other
+/// messages, an error when a value is implausible.
+pub fn sample_from_ascii(
+    msg: &AsciiMessage,
+    m: &Mounting,
+) -> Result<Option<(ImuSample, Source, Option<f64>)>, Implausible> {
     let mut s = ImuSample::default();
-    match msg {
+    Ok(match msg {
         AsciiMessage::Ymr(y) => {
-            fill(&mut s, m, Some(y.ypr_deg), Some(y.gyro), Some(y.accel), None);
+            fill(&mut s, m, Some(y.ypr_deg), Some(y.gyro), Some(y.accel), None)?;
             Some((s, Source::Ymr, None))
         }
         AsciiMessage::Qmr(q) => {
-            fill(&mut s, m, Some(ypr_deg_of_quat_xyzw(q.quat_xyzw)), Some(q.gyro), Some(q.accel), None);
+            let ypr = ypr_of_quaternion(q.quat_xyzw)?;
+            fill(&mut s, m, Some(ypr), Some(q.gyro), Some(q.accel), None)?;
             Some((s, Source::Qmr, None))
         }
         AsciiMessage::Ins(i) => {
-            fill(&mut s, m, Some(i.ypr_deg), None, None, Some(i.status));
+            fill(&mut s, m, Some(i.ypr_deg), None, None, Some(i.status))?;
             Some((s, Source::Ins, Some(i.tow_s)))
         }
         _ => None,
-    }
+    })
+}
+
+/// Why a complete frame produced nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Refused {
+    /// Checksum, syntax or layout.
+    Frame(Reject),
+    /// Well-formed but physically implausible.
+    Implausible(Implausible),
 }
 
 /// Streaming IMU decoder: bytes in, samples and replies out. Never panics on any input.
@@ -127,20 +156,40 @@ pub struct ImuDecoder {
     /// Accepted and rejected frame counts.
     pub counts: RejectCounts,
     mounting: Mounting,
+    unchecked: Unchecked,
     seq: u64,
     log_limit: RateLimit,
+    implausible_log: RateLimit,
 }
 
 impl ImuDecoder {
-    /// A decoder for a sensor mounted with `mount_yaw_offset_rad`.
+    /// A decoder for a sensor mounted with `mount_yaw_offset_rad`; ASCII lines without a
+    /// checksum are rejected.
     pub fn new(mount_yaw_offset_rad: f64) -> Self {
         Self {
             rx: RxBuffer::new(MAX_PACKET * 2),
             counts: RejectCounts::default(),
             mounting: Mounting::new(mount_yaw_offset_rad),
+            unchecked: Unchecked::Reject,
             seq: 0,
             log_limit: RateLimit::new(1_000_000_000),
+            implausible_log: RateLimit::new(1_000_000_000),
         }
+    }
+
+    /// The decoder of an `[imu]` section (mounting, `accept_ascii_without_checksum`).
+    pub fn from_config(cfg: &ImuConfig) -> Self {
+        Self::new(cfg.mount_yaw_offset_rad).unchecked_ascii(if cfg.accept_ascii_without_checksum {
+            Unchecked::Accept
+        } else {
+            Unchecked::Reject
+        })
+    }
+
+    /// Sets what happens to ASCII lines without a checksum (`*XX` or no `*`).
+    pub fn unchecked_ascii(mut self, unchecked: Unchecked) -> Self {
+        self.unchecked = unchecked;
+        self
     }
 
     /// Forgets partial input (after a reopen).
@@ -156,7 +205,7 @@ impl ImuDecoder {
             if data.is_empty() {
                 break;
             }
-            match frame::extract(data) {
+            match frame::extract_unchecked(data, self.unchecked) {
                 Step::Frame { start, end, consumed } => {
                     let t = self.rx.stamp(start);
                     let f = &data[start..end];
@@ -171,13 +220,23 @@ impl ImuDecoder {
                             on_event(ev);
                         }
                         Ok(None) => self.counts.ok += 1,
-                        Err(why) => {
+                        Err(Refused::Frame(why)) => {
                             self.counts.reject(why);
                             if let Some(n) = self.log_limit.allow(t_ns) {
                                 tracing::debug!(
                                     reason = why.name(),
                                     suppressed = n,
                                     "rejected VectorNav frame {:?}",
+                                    printable(f)
+                                );
+                            }
+                        }
+                        Err(Refused::Implausible(why)) => {
+                            self.counts.reject(Reject::Implausible);
+                            if let Some(n) = self.implausible_log.allow(t_ns) {
+                                tracing::warn!(
+                                    suppressed = n,
+                                    "implausible VectorNav sample dropped: {why}: {:?}",
                                     printable(f)
                                 );
                             }
@@ -210,19 +269,22 @@ impl ImuDecoder {
         }
     }
 
-    fn decode(f: &[u8], m: &Mounting) -> Result<Option<ImuEvent>, Reject> {
+    fn decode(f: &[u8], m: &Mounting) -> Result<Option<ImuEvent>, Refused> {
         match frame::kind(f) {
             Kind::Binary => {
-                let p = binary::decode(f).map_err(|_| Reject::Checksum)?;
-                Ok(sample_from_binary(&p, m).map(|s| ImuEvent::Sample(s, Source::Binary, None)))
+                let p = binary::decode(f).map_err(|_| Refused::Frame(Reject::Checksum))?;
+                let s = sample_from_binary(&p, m).map_err(Refused::Implausible)?;
+                Ok(s.map(|s| ImuEvent::Sample(s, Source::Binary, None)))
             }
             Kind::Ascii => {
-                let (body, _) = split_sentence(f).ok_or(Reject::NoChecksum)?;
-                let msg = ascii::parse(body).map_err(|_| Reject::Syntax)?;
+                // The framer verified the checksum (or the policy accepted a line without one).
+                let msg = ascii::parse(ascii::body(f)).map_err(|_| Refused::Frame(Reject::Syntax))?;
                 Ok(match msg {
                     AsciiMessage::Register(r) => Some(ImuEvent::Register(r)),
                     AsciiMessage::Error(c) => Some(ImuEvent::DeviceError(c)),
-                    other => sample_from_ascii(&other, m).map(|(s, src, tow)| ImuEvent::Sample(s, src, tow)),
+                    other => sample_from_ascii(&other, m)
+                        .map_err(Refused::Implausible)?
+                        .map(|(s, src, tow)| ImuEvent::Sample(s, src, tow)),
                 })
             }
         }
@@ -279,6 +341,100 @@ mod tests {
         assert_eq!(s.sensor_time_ns, 1_000_000);
         assert!(s.flags & ImuSample::FLAG_SENSOR_ERROR != 0);
         assert_eq!(s.ins_mode, 2);
+    }
+
+    fn binary(fields: u16, p: &BinaryPacket) -> Vec<u8> {
+        let mut buf = vec![];
+        encode_common(fields, p, &mut buf);
+        buf
+    }
+
+    #[test]
+    fn implausible_binary_samples_are_dropped_and_counted() {
+        let ok = BinaryPacket {
+            ypr_deg: Some([10.0, 1.0, 2.0]),
+            quaternion_xyzw: Some([0.0, 0.0, 0.0, 1.0]),
+            angular_rate: Some([0.0, 0.0, 0.1]),
+            accel: Some([0.0, 0.0, -9.8]),
+            ..Default::default()
+        };
+        let all = common::YPR | common::QUATERNION | common::ANGULAR_RATE | common::ACCEL;
+        let bad = [
+            BinaryPacket { ypr_deg: Some([1e30, 0.0, 0.0]), ..ok },
+            BinaryPacket { ypr_deg: Some([0.0, 500.0, 0.0]), ..ok },
+            BinaryPacket { ypr_deg: Some([0.0, 0.0, 181.0]), ..ok },
+            BinaryPacket { ypr_deg: Some([f32::NAN, 0.0, 0.0]), ..ok },
+            BinaryPacket { quaternion_xyzw: Some([0.0, 0.0, 0.0, 2.0]), ..ok },
+            BinaryPacket { angular_rate: Some([0.0, f32::INFINITY, 0.0]), ..ok },
+            BinaryPacket { angular_rate: Some([0.0, 100.0, 0.0]), ..ok },
+            BinaryPacket { accel: Some([0.0, 0.0, f32::NAN]), ..ok },
+            BinaryPacket { accel: Some([0.0, 0.0, 1e6]), ..ok },
+        ];
+        let mut d = ImuDecoder::new(0.0);
+        for p in &bad {
+            assert!(samples(&mut d, &binary(all, p)).is_empty(), "{p:?}");
+        }
+        // A non-unit quaternion alone: refused; a nearly unit one is normalised.
+        let quat_only = |q| binary(common::QUATERNION, &BinaryPacket { quaternion_xyzw: Some(q), ..ok });
+        assert!(samples(&mut d, &quat_only([0.0, 0.0, 0.0, 1.5])).is_empty());
+        assert_eq!(d.counts.get(Reject::Implausible), bad.len() as u64 + 1);
+        assert_eq!(d.counts.ok, 0);
+        let h = f32::to_radians(15.0);
+        let s = samples(&mut d, &quat_only([0.0, 0.0, 1.005 * h.sin(), 1.005 * h.cos()]));
+        assert!((s[0].ypr_ned_deg[0] - 30.0).abs() < 1e-4);
+        let s = samples(&mut d, &binary(all, &ok));
+        assert_eq!(s.len(), 1);
+        assert_eq!(s[0].seq, 1, "dropped samples take no sequence number");
+    }
+
+    fn ymr(ypr: &str) -> Vec<u8> {
+        let mut out = vec![];
+        ascii::push_with_xor(
+            &format!(
+                "VNYMR,{ypr},-00.0049,-00.2449,+00.5397,-01.258,-00.100,-09.701,-00.000018,+00.001122,-00.000551"
+            ),
+            &mut out,
+        );
+        out
+    }
+
+    #[test]
+    fn implausible_ascii_samples_are_dropped_and_counted() {
+        let mut d = ImuDecoder::new(0.0);
+        for ypr in [
+            "+1000000000000000000000000000000,+000.0,+000.0",
+            "+000.0,+500.000,+000.0",
+            "+000.0,+000.0,-180.5",
+        ] {
+            assert!(samples(&mut d, &ymr(ypr)).is_empty(), "{ypr}");
+        }
+        let mut qmr = vec![];
+        ascii::push_with_xor("VNQMR,0,0,0,1.2,0,0,0,0,0,-9.8,0,0,0", &mut qmr);
+        assert!(samples(&mut d, &qmr).is_empty());
+        assert_eq!(d.counts.get(Reject::Implausible), 4);
+        assert_eq!(samples(&mut d, &ymr("+100.949,-007.330,+000.715")).len(), 1);
+    }
+
+    #[test]
+    fn ascii_without_checksum_only_when_allowed() {
+        let body = "VNYMR,+100.949,-007.330,+000.715,-00.0049,-00.2449,+00.5397,-01.258,-00.100,-09.701,-00.000018,+00.001122,-00.000551";
+        let unchecked = format!("${body}*XX\r\n${body}\r\n");
+        let mut strict = ImuDecoder::new(0.0);
+        assert!(samples(&mut strict, unchecked.as_bytes()).is_empty());
+        assert_eq!(strict.counts.get(Reject::NoChecksum), 2);
+        let mut lenient = ImuDecoder::new(0.0).unchecked_ascii(Unchecked::Accept);
+        let s = samples(&mut lenient, unchecked.as_bytes());
+        assert_eq!(s.len(), 2);
+        assert!(s.iter().all(|s| s.ypr_ned_deg == [100.949, -7.330, 0.715]));
+        // A checksum that is present must match, whatever the policy.
+        let wrong = format!("${body}*68\r\n${body}*ZZ\r\n");
+        assert!(samples(&mut lenient, wrong.as_bytes()).is_empty());
+        assert_eq!(lenient.counts.get(Reject::Checksum), 2);
+        let cfg = ImuConfig { accept_ascii_without_checksum: true, ..ImuConfig::default() };
+        assert_eq!(samples(&mut ImuDecoder::from_config(&cfg), unchecked.as_bytes()).len(), 2);
+        assert!(
+            samples(&mut ImuDecoder::from_config(&ImuConfig::default()), unchecked.as_bytes()).is_empty()
+        );
     }
 
     #[test]

@@ -17,6 +17,7 @@ pub mod gps;
 pub mod imu;
 pub mod json;
 pub mod nmea;
+pub mod plausibility;
 pub mod pty;
 pub mod ratelog;
 pub mod serial;

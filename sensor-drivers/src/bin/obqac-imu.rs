@@ -133,7 +133,7 @@ fn main() -> anyhow::Result<()> {
         awaiting: None,
         timeout: Duration::from_secs_f64(cfg.reply_timeout_s),
     });
-    let mut decoder = ImuDecoder::new(cfg.mount_yaw_offset_rad);
+    let mut decoder = ImuDecoder::from_config(&cfg);
     let mut status = StatusTracker::new(DriverKind::Imu, cfg.status_period_s);
     let mut latency = Latency::new(if args.common.latency_report { 1 << 20 } else { 0 });
     let stdout = std::io::stdout();

@@ -23,9 +23,8 @@ use crate::driver::stopped;
 use crate::frames::{Mounting, yaw_ned_from_heading_enu};
 use crate::framing::Step;
 use crate::geodesy::Datum;
-use crate::nmea::frame::split_sentence;
 use crate::pty::Pty;
-use crate::vectornav::ascii::{self, AsciiMessage, push_with_xor};
+use crate::vectornav::ascii::{self, AsciiMessage, Unchecked, push_with_xor};
 use crate::vectornav::command::{REG_ASYNC_TYPE, REG_BINARY_OUTPUT_1};
 use output::{Epoch, ImuOut};
 use trajectory::{Truth, antenna_position, scripted};
@@ -273,7 +272,8 @@ impl FakeSensors {
         }
         let mut replies = Vec::new();
         loop {
-            match crate::vectornav::frame::extract(&self.cmd_buf) {
+            // Like a VN-200, the simulated device takes commands with `*XX` (not checked).
+            match crate::vectornav::frame::extract_unchecked(&self.cmd_buf, Unchecked::Accept) {
                 Step::Frame { start, end, consumed } => {
                     let line = self.cmd_buf[start..end].to_vec();
                     self.cmd_buf.drain(..consumed);
@@ -298,8 +298,7 @@ impl FakeSensors {
     }
 
     fn answer(&mut self, line: &[u8], replies: &mut Vec<u8>) {
-        let Some((body, _)) = split_sentence(line) else { return };
-        match ascii::parse(body) {
+        match ascii::parse(ascii::body(line)) {
             Ok(AsciiMessage::Register(r)) if r.write => {
                 let values = r.values().to_string();
                 let fields: Vec<&str> = values.split(',').collect();

@@ -1,6 +1,11 @@
 //! VectorNav ASCII messages: `$VNYMR`, `$VNQMR`, `$VNINS`, and the register replies and errors the
-//! device-configuration step reads. Checksums are the NMEA 8-bit XOR (2 hex digits), CRC-16 (4 hex
-//! digits), or `XX`, which the protocol defines as "not checked".
+//! device-configuration step reads. Checksums are the NMEA 8-bit XOR (2 hex digits) or CRC-16 (4
+//! hex digits). `*XX` is the protocol's "not checked" marker: a device accepts it on input, but a
+//! driver reading sensor output treats it like a missing checksum and accepts such a line only
+//! when told to ([`Unchecked::Accept`], `imu.accept_ascii_without_checksum`).
+//!
+//! The parser checks syntax (field counts, numbers); the physical ranges of the values are judged
+//! afterwards by [`crate::plausibility`].
 
 use super::crc::crc16;
 use crate::framing::Reject;
@@ -10,11 +15,42 @@ use crate::nmea::frame::{hex2, hex4, split_sentence, xor_checksum};
 /// Longest ASCII message accepted, `$` through the checksum (`$VNINS` is about 150 bytes).
 pub const MAX_MESSAGE: usize = 256;
 
-/// Verifies a `$VN...*hh`, `$VN...*hhhh` or `$VN...*XX` line (`$` through the digits).
+/// What to do with an ASCII line that carries no checksum: no `*` at all, or `*XX`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Unchecked {
+    /// Reject it ([`Reject::NoChecksum`]); the driver's default.
+    #[default]
+    Reject,
+    /// Accept it unchecked (a sensor whose checksums are switched off; the simulated device's
+    /// command input, as a real VN-200 accepts `*XX` commands).
+    Accept,
+}
+
+/// Verifies a `$VN...*hh` or `$VN...*hhhh` line (`$` through the digits); a line without a
+/// checksum (`*XX` or no `*`) is rejected.
 pub fn verify(line: &[u8]) -> Result<(), Reject> {
-    let (body, sum) = split_sentence(line).ok_or(Reject::NoChecksum)?;
+    verify_with(line, Unchecked::Reject)
+}
+
+/// [`verify`] with a policy for lines without a checksum. A checksum that is present must match:
+/// two hex digits are the XOR, four the CRC-16; anything else after the `*` is a bad checksum.
+pub fn verify_with(line: &[u8], unchecked: Unchecked) -> Result<(), Reject> {
+    let accept_unchecked = unchecked == Unchecked::Accept;
+    let Some((body, sum)) = split_sentence(line) else {
+        return if accept_unchecked && line.first() == Some(&b'$') {
+            Ok(())
+        } else {
+            Err(Reject::NoChecksum)
+        };
+    };
     match sum.len() {
-        2 if sum == b"XX" => Ok(()),
+        2 if sum == b"XX" => {
+            if accept_unchecked {
+                Ok(())
+            } else {
+                Err(Reject::NoChecksum)
+            }
+        }
         2 => match hex2(sum) {
             Some(want) if xor_checksum(body) == want => Ok(()),
             _ => Err(Reject::Checksum),
@@ -25,6 +61,14 @@ pub fn verify(line: &[u8]) -> Result<(), Reject> {
         },
         0 => Err(Reject::NoChecksum),
         _ => Err(Reject::Checksum),
+    }
+}
+
+/// The body of a verified line (between `$` and `*`, or after `$` when it has no `*`).
+pub fn body(line: &[u8]) -> &[u8] {
+    match split_sentence(line) {
+        Some((body, _)) => body,
+        None => line.get(1..).unwrap_or(&[]),
     }
 }
 
@@ -139,12 +183,8 @@ fn arr<const N: usize>(f: &Fields, first: usize) -> Result<[f64; N], Bad> {
     Ok(out)
 }
 
-fn check_ypr(ypr: [f64; 3]) -> Result<[f64; 3], Bad> {
-    let [y, p, r] = ypr;
-    if y.abs() <= 180.0 && p.abs() <= 90.0 && r.abs() <= 180.0 { Ok(ypr) } else { Err(Bad) }
-}
-
-/// Decodes an ASCII message body (between `$` and `*`, checksum already verified).
+/// Decodes an ASCII message body (between `$` and `*`, checksum already verified). Numbers must be
+/// finite; their ranges are judged by [`crate::plausibility`].
 pub fn parse(body: &[u8]) -> Result<AsciiMessage, Bad> {
     let f = Fields::split(body).ok_or(Bad)?;
     let tag = f.get(0);
@@ -157,7 +197,7 @@ pub fn parse(body: &[u8]) -> Result<AsciiMessage, Bad> {
                 return Err(Bad);
             }
             AsciiMessage::Ymr(Ymr {
-                ypr_deg: check_ypr(arr(&f, 1)?)?,
+                ypr_deg: arr(&f, 1)?,
                 mag: arr(&f, 4)?,
                 accel: arr(&f, 7)?,
                 gyro: arr(&f, 10)?,
@@ -167,12 +207,12 @@ pub fn parse(body: &[u8]) -> Result<AsciiMessage, Bad> {
             if f.len() != 14 {
                 return Err(Bad);
             }
-            let q: [f64; 4] = arr(&f, 1)?;
-            let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if !(0.9..=1.1).contains(&n) {
-                return Err(Bad);
-            }
-            AsciiMessage::Qmr(Qmr { quat_xyzw: q, mag: arr(&f, 5)?, accel: arr(&f, 8)?, gyro: arr(&f, 11)? })
+            AsciiMessage::Qmr(Qmr {
+                quat_xyzw: arr(&f, 1)?,
+                mag: arr(&f, 5)?,
+                accel: arr(&f, 8)?,
+                gyro: arr(&f, 11)?,
+            })
         }
         b"INS" => {
             if f.len() != 16 {
@@ -184,7 +224,7 @@ pub fn parse(body: &[u8]) -> Result<AsciiMessage, Bad> {
                 tow_s: num(&f, 1)?,
                 week: u16::try_from(week).map_err(|_| Bad)?,
                 status,
-                ypr_deg: check_ypr(arr(&f, 4)?)?,
+                ypr_deg: arr(&f, 4)?,
                 lla: arr(&f, 7)?,
                 vel_ned: arr(&f, 10)?,
                 att_unc_deg: num(&f, 13)?,
@@ -252,10 +292,23 @@ mod tests {
         push_with_crc(body, &mut crc_line);
         let crc_line = core::str::from_utf8(&crc_line).unwrap().trim_end();
         assert!(verify(crc_line.as_bytes()).is_ok());
-        assert!(verify(format!("${body}*XX").as_bytes()).is_ok());
+        assert!(verify(format!("${body}*69").as_bytes()).is_ok());
+        assert!(verify(crc_line.to_lowercase().replace("$vnymr", "$VNYMR").as_bytes()).is_ok());
         assert_eq!(verify(format!("${body}*68").as_bytes()), Err(Reject::Checksum));
         assert_eq!(verify(format!("${body}*0000").as_bytes()), Err(Reject::Checksum));
-        assert_eq!(verify(format!("${body}").as_bytes()), Err(Reject::NoChecksum));
+        // No checksum, or the "not checked" marker: rejected unless the policy accepts them.
+        for unchecked in [format!("${body}*XX"), format!("${body}")] {
+            assert_eq!(verify(unchecked.as_bytes()), Err(Reject::NoChecksum), "{unchecked}");
+            assert_eq!(verify_with(unchecked.as_bytes(), Unchecked::Accept), Ok(()), "{unchecked}");
+            assert_eq!(self::body(unchecked.as_bytes()), body.as_bytes());
+        }
+        // A checksum field that is present must be valid whatever the policy.
+        for bad in ["*xx", "*X1", "*ZZ", "*6", "*069", "*GGGG", "*", "*69 x"] {
+            let line = format!("${body}{bad}");
+            for policy in [Unchecked::Reject, Unchecked::Accept] {
+                assert!(verify_with(line.as_bytes(), policy).is_err(), "{line} {policy:?}");
+            }
+        }
     }
 
     #[test]
@@ -270,10 +323,13 @@ mod tests {
     }
 
     #[test]
-    fn out_of_range_or_short_messages_are_rejected() {
-        assert_eq!(parse(b"VNYMR,+400.0,0,0,0,0,0,0,0,0,0,0,0"), Err(Bad));
+    fn short_or_malformed_messages_are_rejected() {
         assert_eq!(parse(b"VNYMR,1,2,3"), Err(Bad));
-        assert_eq!(parse(b"VNQMR,0,0,0,0,0,0,0,0,0,0,0,0,0"), Err(Bad));
+        assert_eq!(parse(b"VNYMR,1e30,0,0,0,0,0,0,0,0,0,0,0"), Err(Bad));
+        assert_eq!(parse(b"VNYMR,,0,0,0,0,0,0,0,0,0,0,0"), Err(Bad));
         assert_eq!(parse(b"GPGGA,1"), Err(Bad));
+        // Out of range is well-formed: crate::plausibility judges it (the decoder drops it).
+        assert!(matches!(parse(b"VNYMR,+400.0,0,0,0,0,0,0,0,0,0,0,0"), Ok(AsciiMessage::Ymr(_))));
+        assert!(matches!(parse(b"VNQMR,0,0,0,0,0,0,0,0,0,0,0,0,0"), Ok(AsciiMessage::Qmr(_))));
     }
 }

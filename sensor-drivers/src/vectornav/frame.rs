@@ -2,7 +2,7 @@
 //! (`$VN...`) messages may be interleaved (both outputs enabled); a bad CRC or an unknown layout
 //! drops only the sync byte, so a `0xFA` inside a payload never costs the next real packet.
 
-use super::ascii;
+use super::ascii::{self, Unchecked};
 use super::binary::{self, BinaryError, SYNC};
 use crate::framing::{Reject, Step};
 use crate::nmea::frame::extract_with;
@@ -21,13 +21,20 @@ pub fn kind(frame: &[u8]) -> Kind {
     if frame.first() == Some(&SYNC) { Kind::Binary } else { Kind::Ascii }
 }
 
-/// Finds the next binary packet or ASCII message at the front of `input`.
+/// Finds the next binary packet or ASCII message at the front of `input`; ASCII lines without a
+/// checksum are rejected.
 #[inline]
 pub fn extract(input: &[u8]) -> Step {
+    extract_unchecked(input, Unchecked::Reject)
+}
+
+/// [`extract`] with a policy for ASCII lines without a checksum (`*XX` or no `*`).
+#[inline]
+pub fn extract_unchecked(input: &[u8], unchecked: Unchecked) -> Step {
     match input.first() {
         None => Step::NeedMore { start: 0 },
         Some(&SYNC) => extract_binary(input),
-        Some(b'$') => extract_with(input, ascii::MAX_MESSAGE, ascii::verify),
+        Some(b'$') => extract_with(input, ascii::MAX_MESSAGE, |l| ascii::verify_with(l, unchecked)),
         Some(_) => {
             let next = input.iter().position(|&b| b == SYNC || b == b'$').unwrap_or(input.len());
             let garbage = input[..next].iter().filter(|&&b| !matches!(b, b'\r' | b'\n' | 0)).count();
