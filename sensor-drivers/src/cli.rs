@@ -1,9 +1,13 @@
-//! Command-line pieces both drivers share.
+//! Command-line pieces the sensor binaries share: the common flags and the exit statuses (2 for
+//! an invalid configuration, 1 for other failures, with one plain line on stderr and never a
+//! backtrace).
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 
 use anyhow::Context;
-use obqac_ipc::config::{ConfigFile, load_or_default};
+use obqac_ipc::config::{ConfigError, ConfigFile, load_or_default};
 
 use crate::config::Backoff;
 use crate::driver::{Replay, Source};
@@ -39,14 +43,14 @@ pub struct DriverArgs {
     #[arg(long)]
     pub latency_report: bool,
     /// Exit after this many seconds (benchmarks, demos).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
     pub exit_after: Option<f64>,
 }
 
 impl DriverArgs {
     /// Loads the configuration file (or defaults).
-    pub fn load(&self) -> anyhow::Result<ConfigFile> {
-        load_or_default(self.config.as_deref()).context("loading configuration")
+    pub fn load(&self) -> Result<ConfigFile, DriverError> {
+        Ok(load_or_default(self.config.as_deref())?)
     }
 
     /// The byte source: the `--replay` file, else the serial device (opened lazily, reopened with
@@ -77,5 +81,68 @@ pub fn parse_datum(s: &str) -> Result<[f64; 3], String> {
         [lat, lon] => Ok([*lat, *lon, 0.0]),
         [lat, lon, h] => Ok([*lat, *lon, *h]),
         _ => Err("expected LAT,LON or LAT,LON,HEIGHT".into()),
+    }
+}
+
+/// Parses a duration in seconds: a finite number >= 0.
+pub fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        Ok(v) => Err(format!("{v} is not a finite number of seconds >= 0")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// Why a sensor binary stopped with a failure.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    /// The configuration file is unreadable or invalid (unknown section or key, wrong type, value
+    /// out of range): exit status 2.
+    #[error("invalid configuration: {0}")]
+    Config(#[source] Box<ConfigError>),
+    /// A command-line override made the configuration invalid: exit status 2.
+    #[error("invalid configuration after command-line overrides: {0}")]
+    Override(#[source] Box<ConfigError>),
+    /// Any other failure (ports, shared memory, signals): exit status 1.
+    #[error("{0:#}")]
+    Runtime(#[from] anyhow::Error),
+}
+
+impl From<ConfigError> for DriverError {
+    fn from(e: ConfigError) -> Self {
+        DriverError::Config(Box::new(e))
+    }
+}
+
+impl DriverError {
+    /// A command-line override made the configuration invalid.
+    pub fn overridden(e: ConfigError) -> Self {
+        DriverError::Override(Box::new(e))
+    }
+
+    /// The process exit status of this failure.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            DriverError::Config(_) | DriverError::Override(_) => 2,
+            DriverError::Runtime(_) => 1,
+        }
+    }
+
+    /// The one-line message (multi-line parser messages joined).
+    pub fn message(&self) -> String {
+        self.to_string().split('\n').map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+    }
+}
+
+/// The exit of a sensor binary's `main`: 0 on success, else the failure's status after one line
+/// `<program>: <message>` on stderr (never a backtrace, whatever `RUST_BACKTRACE` says; a closed
+/// stderr is ignored).
+pub fn exit(program: &str, result: Result<(), DriverError>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let _ = writeln!(std::io::stderr(), "{program}: {}", e.message());
+            ExitCode::from(e.exit_code())
+        }
     }
 }

@@ -2,12 +2,14 @@
 //! fake Go1's ground truth (or a scripted trajectory) with configurable faults.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
 use obqac_ipc::config::{Validate, load_or_default};
 use obqac_ipc::services::GROUND_TRUTH;
 use obqac_ipc::{IpcConfig, TopicSubscriber, create_node};
+use obqac_sensors::cli::{self, DriverError, parse_seconds};
 use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig, ImuFormat, Trajectory};
 use obqac_sensors::driver::{init_logging, stop_flag};
 use obqac_sensors::fake::FakeSensors;
@@ -37,23 +39,27 @@ struct Args {
     #[arg(long)]
     no_ground_truth: bool,
     /// Exit after this many seconds.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
     duration: Option<f64>,
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
     init_logging();
     let args = Args::parse();
-    let file = load_or_default(args.config.as_deref()).context("loading configuration")?;
+    cli::exit("obqac-fake-sensors", run(args))
+}
+
+fn run(args: Args) -> Result<(), DriverError> {
+    let file = load_or_default(args.config.as_deref())?;
     let mut cfg: FakeSensorsConfig = file.section("fake_sensors")?;
     let gps: GpsConfig = file.section("gps")?;
     let imu: ImuConfig = file.section("imu")?;
     let ipc: IpcConfig = file.section("ipc")?;
-    if let Some(p) = args.gps_link {
-        cfg.gps_link = p;
+    if let Some(p) = &args.gps_link {
+        cfg.gps_link = p.clone();
     }
-    if let Some(p) = args.imu_link {
-        cfg.imu_link = p;
+    if let Some(p) = &args.imu_link {
+        cfg.imu_link = p.clone();
     }
     if let Some(t) = args.trajectory {
         cfg.trajectory = t;
@@ -67,15 +73,24 @@ fn main() -> anyhow::Result<()> {
     if args.no_ground_truth {
         cfg.use_ground_truth = false;
     }
-    cfg.validate().context("after command-line overrides")?;
+    cfg.validate().map_err(DriverError::overridden)?;
+    Ok(simulate(&args, &cfg, &gps, &imu, &ipc)?)
+}
 
-    let stop = stop_flag()?;
-    let node = if cfg.use_ground_truth { Some(create_node(&ipc, "obqac_fake_sensors")?) } else { None };
+fn simulate(
+    args: &Args,
+    cfg: &FakeSensorsConfig,
+    gps: &GpsConfig,
+    imu: &ImuConfig,
+    ipc: &IpcConfig,
+) -> anyhow::Result<()> {
+    let stop = stop_flag().context("installing signal handlers")?;
+    let node = if cfg.use_ground_truth { Some(create_node(ipc, "obqac_fake_sensors")?) } else { None };
     let gt = match &node {
         Some(n) => Some(TopicSubscriber::new(n, GROUND_TRUTH)?),
         None => None,
     };
-    let mut sim = FakeSensors::new(&cfg, &gps, &imu)?;
+    let mut sim = FakeSensors::new(cfg, gps, imu)?;
     tracing::info!(gps = %cfg.gps_link.display(), imu = %cfg.imu_link.display(), "obqac-fake-sensors running");
     sim.run(gt.as_ref(), &stop, args.duration);
     Ok(())

@@ -2,13 +2,14 @@
 //! publishes a `GnssFix` per GGA epoch and a `DriverStatus` about once a second.
 
 use std::io::Write;
+use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
 use obqac_ipc::config::Validate;
 use obqac_ipc::services::{GNSS_FIX, GNSS_STATUS};
 use obqac_ipc::{DriverKind, IpcConfig, TopicPublisher, create_node, mono_ns};
-use obqac_sensors::cli::{DriverArgs, parse_datum};
+use obqac_sensors::cli::{self, DriverArgs, DriverError, parse_datum};
 use obqac_sensors::config::GpsConfig;
 use obqac_sensors::driver::{
     Latency, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
@@ -30,9 +31,13 @@ struct Args {
     min_quality: Option<u8>,
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
     init_logging();
     let args = Args::parse();
+    cli::exit("obqac-gps", run(args))
+}
+
+fn run(args: Args) -> Result<(), DriverError> {
     let file = args.common.load()?;
     let mut cfg: GpsConfig = file.section("gps")?;
     let ipc: IpcConfig = file.section("ipc")?;
@@ -48,22 +53,26 @@ fn main() -> anyhow::Result<()> {
     if let Some(q) = args.min_quality {
         cfg.min_quality = q;
     }
-    cfg.validate().context("after command-line overrides")?;
+    cfg.validate().map_err(DriverError::overridden)?;
     if cfg.datum_lat_deg == 0.0 && cfg.datum_lon_deg == 0.0 {
         tracing::warn!("gps.datum_lat_deg/datum_lon_deg are 0,0: ENU positions will be millions of metres");
     }
 
-    let stop = stop_flag()?;
+    Ok(drive(&args, &cfg, &ipc)?)
+}
+
+fn drive(args: &Args, cfg: &GpsConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
+    let stop = stop_flag().context("installing signal handlers")?;
     let mut source = args.common.open_source(&cfg.device, cfg.baud, cfg.backoff())?;
     let ipc_ports = if args.common.publishes() {
-        let node = create_node(&ipc, "obqac_gps")?;
+        let node = create_node(ipc, "obqac_gps")?;
         let fixes = TopicPublisher::new(&node, GNSS_FIX)?;
         let status = TopicPublisher::new(&node, GNSS_STATUS)?;
         Some((node, fixes, status))
     } else {
         None
     };
-    let mut decoder = GpsDecoder::new(&cfg);
+    let mut decoder = GpsDecoder::new(cfg);
     let mut status = StatusTracker::new(DriverKind::Gnss, cfg.status_period_s);
     let mut latency = Latency::new(if args.common.latency_report { 1 << 20 } else { 0 });
     let stdout = std::io::stdout();

@@ -4,6 +4,7 @@
 
 use std::collections::VecDeque;
 use std::io::Write;
+use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -11,7 +12,7 @@ use clap::Parser;
 use obqac_ipc::config::Validate;
 use obqac_ipc::services::{IMU_SAMPLE, IMU_STATUS};
 use obqac_ipc::{DriverKind, IpcConfig, NEVER, TopicPublisher, create_node, mono_ns};
-use obqac_sensors::cli::DriverArgs;
+use obqac_sensors::cli::{self, DriverArgs, DriverError};
 use obqac_sensors::config::ImuConfig;
 use obqac_sensors::driver::{
     Latency, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
@@ -98,9 +99,13 @@ impl Configurator {
     }
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
     init_logging();
     let args = Args::parse();
+    cli::exit("obqac-imu", run(args))
+}
+
+fn run(args: Args) -> Result<(), DriverError> {
     let file = args.common.load()?;
     let mut cfg: ImuConfig = file.section("imu")?;
     let ipc: IpcConfig = file.section("ipc")?;
@@ -114,13 +119,16 @@ fn main() -> anyhow::Result<()> {
         cfg.mount_yaw_offset_rad = o;
     }
     cfg.configure_device |= args.configure;
-    cfg.validate().context("after command-line overrides")?;
+    cfg.validate().map_err(DriverError::overridden)?;
+    Ok(drive(&args, &cfg, &ipc)?)
+}
 
-    let stop = stop_flag()?;
+fn drive(args: &Args, cfg: &ImuConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
+    let stop = stop_flag().context("installing signal handlers")?;
     let replay = args.common.replay.is_some();
     let mut source = args.common.open_source(&cfg.device, cfg.baud, cfg.backoff())?;
     let ipc_ports = if args.common.publishes() {
-        let node = create_node(&ipc, "obqac_imu")?;
+        let node = create_node(ipc, "obqac_imu")?;
         let samples = TopicPublisher::new(&node, IMU_SAMPLE)?;
         let status = TopicPublisher::new(&node, IMU_STATUS)?;
         Some((node, samples, status))
@@ -133,7 +141,7 @@ fn main() -> anyhow::Result<()> {
         awaiting: None,
         timeout: Duration::from_secs_f64(cfg.reply_timeout_s),
     });
-    let mut decoder = ImuDecoder::from_config(&cfg);
+    let mut decoder = ImuDecoder::from_config(cfg);
     let mut status = StatusTracker::new(DriverKind::Imu, cfg.status_period_s);
     let mut latency = Latency::new(if args.common.latency_report { 1 << 20 } else { 0 });
     let stdout = std::io::stdout();
