@@ -1,6 +1,6 @@
-//! Command-line pieces the sensor binaries share: the common flags and the exit statuses (2 for
-//! an invalid configuration, 1 for other failures, with one plain line on stderr and never a
-//! backtrace).
+//! Command-line pieces the sensor binaries share: the common flags, the exit statuses (2 for an
+//! invalid configuration, 1 for other failures, with one plain line on stderr and never a
+//! backtrace) and the `--json` output that ends quietly when its reader goes away.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -145,4 +145,57 @@ pub fn exit(program: &str, result: Result<(), DriverError>) -> ExitCode {
             ExitCode::from(e.exit_code())
         }
     }
+}
+
+/// The `--json` output on stdout: one line per sample, flushed per line when following a live
+/// stream. A failed write closes it: a reader that went away (`| head`, broken pipe) ends the
+/// output and the program quietly; other errors are reported by [`JsonOut::finish`].
+pub struct JsonOut {
+    out: std::io::BufWriter<std::io::StdoutLock<'static>>,
+    flush_each: bool,
+    error: Option<std::io::Error>,
+}
+
+impl JsonOut {
+    /// Stdout, flushed after each line when `flush_each`.
+    pub fn stdout(flush_each: bool) -> Self {
+        Self { out: std::io::BufWriter::new(std::io::stdout().lock()), flush_each, error: None }
+    }
+
+    /// Writes one JSON line; false once the output is closed (this or an earlier write failed).
+    pub fn write(&mut self, value: &impl serde::Serialize) -> bool {
+        if self.error.is_none()
+            && let Err(e) = crate::json::write_line(&mut self.out, value, self.flush_each)
+        {
+            self.error = Some(e);
+        }
+        self.error.is_none()
+    }
+
+    /// True once a write failed.
+    pub fn closed(&self) -> bool {
+        self.error.is_some()
+    }
+
+    /// Flushes; a reader that went away is not a failure, any other write error is.
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        if self.error.is_none()
+            && let Err(e) = self.out.flush()
+        {
+            self.error = Some(e);
+        }
+        match self.error {
+            Some(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+                tracing::debug!("stdout closed by its reader; --json output ended");
+                Ok(())
+            }
+            Some(e) => Err(anyhow::Error::new(e).context("writing --json output to stdout")),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Writes a line to stderr, ignoring a closed stderr (reports at exit must not panic).
+pub fn report_line(line: &str) {
+    let _ = writeln!(std::io::stderr(), "{line}");
 }

@@ -77,13 +77,19 @@ pub fn imu_sample(s: &ImuSample, source: Source, gps_tow_s: Option<f64>) -> Valu
 }
 
 /// Writes one JSON line (`--json` output of both drivers); flushes when the output follows a live
-/// stream, so a reader sees each sample at once. A closed stdout is ignored (the driver keeps running).
-pub fn write_line(out: &mut impl std::io::Write, value: &impl serde::Serialize, flush: bool) {
-    let _ = serde_json::to_writer(&mut *out, value);
-    let _ = out.write_all(b"\n");
+/// stream, so a reader sees each sample at once. The caller decides what a failed write means
+/// (the drivers stop: see [`crate::cli::JsonOut`]).
+pub fn write_line(
+    out: &mut impl std::io::Write,
+    value: &impl serde::Serialize,
+    flush: bool,
+) -> std::io::Result<()> {
+    serde_json::to_writer(&mut *out, value)?;
+    out.write_all(b"\n")?;
     if flush {
-        let _ = out.flush();
+        out.flush()?;
     }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -1,7 +1,6 @@
 //! `obqac-gps`: the RTK GNSS driver. Reads NMEA from the receiver's serial port (or a recording),
 //! publishes a `GnssFix` per GGA epoch and a `DriverStatus` about once a second.
 
-use std::io::Write;
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -9,7 +8,7 @@ use clap::Parser;
 use obqac_ipc::config::Validate;
 use obqac_ipc::services::{GNSS_FIX, GNSS_STATUS};
 use obqac_ipc::{DriverKind, IpcConfig, TopicPublisher, create_node, mono_ns};
-use obqac_sensors::cli::{self, DriverArgs, DriverError, parse_datum};
+use obqac_sensors::cli::{self, DriverArgs, DriverError, JsonOut, parse_datum};
 use obqac_sensors::config::GpsConfig;
 use obqac_sensors::driver::{
     Latency, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
@@ -75,9 +74,8 @@ fn drive(args: &Args, cfg: &GpsConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
     let mut decoder = GpsDecoder::new(cfg);
     let mut status = StatusTracker::new(DriverKind::Gnss, cfg.status_period_s);
     let mut latency = Latency::new(if args.common.latency_report { 1 << 20 } else { 0 });
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
     let live = args.common.replay.is_none();
+    let mut out = JsonOut::stdout(live);
     let deadline = args.common.exit_after.map(|s| mono_ns() + (s * 1e9) as u64);
     let mut buf = [0u8; 4096];
     let mut manager = ServiceManager::from_env();
@@ -112,7 +110,7 @@ fn drive(args: &Args, cfg: &GpsConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
                         status.last_valid_ns = fix.t_rx_ns;
                     }
                     if args.common.json {
-                        json::write_line(&mut out, &json::gnss_fix(&fix), live);
+                        out.write(&json::gnss_fix(&fix));
                     }
                 });
             }
@@ -123,6 +121,9 @@ fn drive(args: &Args, cfg: &GpsConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
                     break;
                 }
             }
+        }
+        if out.closed() {
+            break; // the --json reader went away (`| head`): stop quietly
         }
         if let Some(s) = status.due(mono_ns(), source.is_open(), &decoder.counts, source.open_count()) {
             if let Some((_, _, pubs)) = &ipc_ports
@@ -138,10 +139,9 @@ fn drive(args: &Args, cfg: &GpsConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
     if stopped(&stop) {
         manager.stopping();
     }
-    let _ = out.flush(); // stdout may be a closed pipe (`| head`): not an error of the driver
     tracing::info!("frames: {}", decoder.counts.summary());
     if args.common.latency_report {
-        eprintln!("{}", latency.report("gps"));
+        cli::report_line(&latency.report("gps"));
     }
-    Ok(())
+    out.finish()
 }

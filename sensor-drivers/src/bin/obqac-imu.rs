@@ -3,7 +3,6 @@
 //! `ImuSample` per message plus a `DriverStatus` about once a second.
 
 use std::collections::VecDeque;
-use std::io::Write;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -12,7 +11,7 @@ use clap::Parser;
 use obqac_ipc::config::Validate;
 use obqac_ipc::services::{IMU_SAMPLE, IMU_STATUS};
 use obqac_ipc::{DriverKind, IpcConfig, NEVER, TopicPublisher, create_node, mono_ns};
-use obqac_sensors::cli::{self, DriverArgs, DriverError};
+use obqac_sensors::cli::{self, DriverArgs, DriverError, JsonOut};
 use obqac_sensors::config::ImuConfig;
 use obqac_sensors::driver::{
     Latency, ServiceManager, Source, StatusTracker, init_logging, stop_flag, stopped,
@@ -144,8 +143,7 @@ fn drive(args: &Args, cfg: &ImuConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
     let mut decoder = ImuDecoder::from_config(cfg);
     let mut status = StatusTracker::new(DriverKind::Imu, cfg.status_period_s);
     let mut latency = Latency::new(if args.common.latency_report { 1 << 20 } else { 0 });
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut out = JsonOut::stdout(!replay);
     let deadline = args.common.exit_after.map(|s| mono_ns() + (s * 1e9) as u64);
     let mut buf = [0u8; 4096];
     let mut manager = ServiceManager::from_env();
@@ -200,7 +198,7 @@ fn drive(args: &Args, cfg: &ImuConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
                         status.last_valid_ns = s.t_rx_ns;
                     }
                     if args.common.json {
-                        json::write_line(&mut out, &json::imu_sample(&s, src, tow), !replay);
+                        out.write(&json::imu_sample(&s, src, tow));
                     }
                 });
             }
@@ -211,6 +209,9 @@ fn drive(args: &Args, cfg: &ImuConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
                     break;
                 }
             }
+        }
+        if out.closed() {
+            break; // the --json reader went away (`| head`): stop quietly
         }
         if let Some(s) = status.due(mono_ns(), source.is_open(), &decoder.counts, source.open_count()) {
             if let Some((_, _, pubs)) = &ipc_ports
@@ -226,10 +227,9 @@ fn drive(args: &Args, cfg: &ImuConfig, ipc: &IpcConfig) -> anyhow::Result<()> {
     if stopped(&stop) {
         manager.stopping();
     }
-    let _ = out.flush(); // stdout may be a closed pipe (`| head`): not an error of the driver
     tracing::info!("frames: {}", decoder.counts.summary());
     if args.common.latency_report {
-        eprintln!("{}", latency.report("imu"));
+        cli::report_line(&latency.report("imu"));
     }
-    Ok(())
+    out.finish()
 }
