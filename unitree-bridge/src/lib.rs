@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod bridge;
+pub mod cli;
 pub mod codec;
 pub mod fake_go1;
 pub mod rt;

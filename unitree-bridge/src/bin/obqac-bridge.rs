@@ -1,8 +1,10 @@
 //! `obqac-bridge`: velocity commands from iceoryx2 to the Go1's HighCmd, HighState back to
-//! `RobotState`. Prints `listening on ADDR` on stdout once it is ready.
+//! `RobotState`. Prints `listening on ADDR` on stdout once it is ready. Exit status 2 on an invalid
+//! configuration or command line, 1 on other failures (see `obqac_unitree::cli`).
 
 use std::io::Write;
 use std::path::PathBuf;
+use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 
 use anyhow::Context;
@@ -10,6 +12,7 @@ use clap::Parser;
 use obqac_ipc::sd_notify::SdNotify;
 use obqac_ipc::{IpcConfig, Validate, config::load_or_default};
 use obqac_unitree::bridge::{BridgeConfig, RunOptions, measure, run};
+use obqac_unitree::cli::{self, CliError};
 use obqac_unitree::rt;
 
 /// The real-time thread's small allocations (iceoryx2's loan records) come from a fixed pool.
@@ -42,10 +45,13 @@ struct Args {
     check_config: bool,
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
     let args = Args::parse();
     obqac_ipc::logging::init("info");
+    cli::exit("obqac-bridge", bridge(args))
+}
 
+fn bridge(args: Args) -> Result<(), CliError> {
     let file = load_or_default(args.config.as_deref())?;
     let ipc: IpcConfig = file.section("ipc")?;
     let mut cfg: BridgeConfig = file.section("bridge")?;
@@ -58,14 +64,13 @@ fn main() -> anyhow::Result<()> {
     if let Some(r) = args.rate_hz {
         cfg.rate_hz = r;
     }
-    cfg.validate().context("after command-line overrides")?;
+    cfg.validate().map_err(CliError::overridden)?;
     if args.check_config {
-        println!("{cfg:#?}");
-        return Ok(());
+        return cli::print_stdout(&format!("{cfg:#?}\n"));
     }
     let measure_ns = match args.measure {
         Some(s) if s.is_finite() && s > 0.0 && s <= 3600.0 => Some((s * 1e9) as u64),
-        Some(s) => anyhow::bail!("--measure {s}: must be in (0, 3600] seconds"),
+        Some(s) => return Err(CliError::Usage(format!("--measure {s}: must be in (0, 3600] seconds"))),
         None => None,
     };
 
@@ -80,10 +85,12 @@ fn main() -> anyhow::Result<()> {
     let source = measure_ns.map(|_| measure::spawn_command_source(ipc.clone(), source_stop.clone()));
     let opts = RunOptions { stop, measure_ns, sd: std::sync::Arc::new(SdNotify::from_env()) };
     let summary = run(&cfg, &ipc, &opts, |addr| {
+        // Nobody may be reading (a closed pipe): the bridge runs on regardless.
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "listening on {addr}");
         let _ = out.flush();
-    })?;
+    })
+    .map_err(anyhow::Error::from)?;
     source_stop.store(true, Ordering::Relaxed);
     // start-up, connections and log lines; the steady state adds none (measured: 18 after 5 s and 12 s)
     tracing::info!("real-time thread: {} allocations outside the pool", obqac_ipc::pool_alloc::fallbacks());
@@ -91,12 +98,11 @@ fn main() -> anyhow::Result<()> {
         let _ = h.join();
     }
     if let Some(report) = summary.measure {
-        print!("{report}");
         let s = summary.stats;
-        println!(
-            "packets: sent={} received={} crc_errors={} overruns={}",
+        cli::print_stdout(&format!(
+            "{report}packets: sent={} received={} crc_errors={} overruns={}\n",
             s.sent, s.received, s.crc_errors, s.overruns
-        );
+        ))?;
     }
     Ok(())
 }

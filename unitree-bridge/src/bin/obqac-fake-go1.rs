@@ -1,12 +1,15 @@
 //! `obqac-fake-go1`: a simulated Go1 sport service on UDP for tests and demos. Prints
-//! `listening on ADDR` on stdout once it is ready.
+//! `listening on ADDR` on stdout once it is ready. Exit status 2 on an invalid configuration or
+//! command line, 1 on other failures (see `obqac_unitree::cli`).
 
 use std::io::Write;
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
 use obqac_ipc::{IpcConfig, Validate, config::load_or_default};
+use obqac_unitree::cli::{self, CliError};
 use obqac_unitree::fake_go1::{CommandLoss, FakeGo1Config, ReplyCrc, run};
 use obqac_unitree::rt;
 
@@ -55,9 +58,13 @@ struct Args {
     developer: Option<bool>,
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
     let a = Args::parse();
     obqac_ipc::logging::init("info");
+    cli::exit("obqac-fake-go1", fake_go1(a))
+}
+
+fn fake_go1(a: Args) -> Result<(), CliError> {
     let file = load_or_default(a.config.as_deref())?;
     let ipc: IpcConfig = file.section("ipc")?;
     let mut cfg: FakeGo1Config = file.section("fake_go1")?;
@@ -80,18 +87,20 @@ fn main() -> anyhow::Result<()> {
         cfg.reply_crc = match c.as_str() {
             "plain" => ReplyCrc::Plain,
             "encrypted" => ReplyCrc::Encrypted,
-            _ => anyhow::bail!("--reply-crc {c}: must be plain or encrypted"),
+            _ => return Err(CliError::Usage(format!("--reply-crc {c}: must be plain or encrypted"))),
         };
     }
-    cfg.validate().context("after command-line overrides")?;
+    cfg.validate().map_err(CliError::overridden)?;
     let stop = rt::termination_flag().context("installing SIGTERM/SIGINT handlers")?;
     for w in rt::setup_realtime(false, None, None) {
         tracing::warn!("real-time setup: {w}");
     }
     run(&cfg, &ipc, &stop, |addr| {
+        // Nobody may be reading (a closed pipe): the robot runs on regardless.
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "listening on {addr}");
         let _ = out.flush();
-    })?;
+    })
+    .map_err(anyhow::Error::from)?;
     Ok(())
 }
