@@ -3,6 +3,10 @@
 //! ports and publish; the test subscribes and checks the samples against the scripted truth
 //! within the injected noise, and checks the faults (quality script, garbage, vanishing ports,
 //! device configuration) have the documented effects.
+//!
+//! Each test's `Stack` (tests/common) guards its iceoryx2 prefix: after reaping the processes it
+//! removes what they left in `/dev/shm` and `/tmp/iceoryx2` and fails the test if anything stays.
+//! The `Collector` (the test's own node) is declared after the stack, so it drops first.
 
 mod common;
 
