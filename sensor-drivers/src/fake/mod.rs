@@ -273,7 +273,7 @@ impl FakeSensors {
         let mut replies = Vec::new();
         loop {
             // Like a VN-200, the simulated device takes commands with `*XX` (not checked).
-            match crate::vectornav::frame::extract_unchecked(&self.cmd_buf, Unchecked::Accept) {
+            match crate::vectornav::frame::extract_unchecked(&self.cmd_buf, Unchecked::Marker) {
                 Step::Frame { start, end, consumed } => {
                     let line = self.cmd_buf[start..end].to_vec();
                     self.cmd_buf.drain(..consumed);

@@ -21,8 +21,10 @@ pub enum Unchecked {
     /// Reject it ([`Reject::NoChecksum`]); the driver's default.
     #[default]
     Reject,
-    /// Accept it unchecked (a sensor whose checksums are switched off; the simulated device's
-    /// command input, as a real VN-200 accepts `*XX` commands).
+    /// Accept `*XX` unchecked, reject a line without `*`: a VN-200's command input (the simulated
+    /// device's).
+    Marker,
+    /// Accept both unchecked (a sensor whose checksums are switched off).
     Accept,
 }
 
@@ -35,9 +37,8 @@ pub fn verify(line: &[u8]) -> Result<(), Reject> {
 /// [`verify`] with a policy for lines without a checksum. A checksum that is present must match:
 /// two hex digits are the XOR, four the CRC-16; anything else after the `*` is a bad checksum.
 pub fn verify_with(line: &[u8], unchecked: Unchecked) -> Result<(), Reject> {
-    let accept_unchecked = unchecked == Unchecked::Accept;
     let Some((body, sum)) = split_sentence(line) else {
-        return if accept_unchecked && line.first() == Some(&b'$') {
+        return if unchecked == Unchecked::Accept && line.first() == Some(&b'$') {
             Ok(())
         } else {
             Err(Reject::NoChecksum)
@@ -45,10 +46,10 @@ pub fn verify_with(line: &[u8], unchecked: Unchecked) -> Result<(), Reject> {
     };
     match sum.len() {
         2 if sum == b"XX" => {
-            if accept_unchecked {
-                Ok(())
-            } else {
+            if unchecked == Unchecked::Reject {
                 Err(Reject::NoChecksum)
+            } else {
+                Ok(())
             }
         }
         2 => match hex2(sum) {
@@ -302,10 +303,13 @@ mod tests {
             assert_eq!(verify_with(unchecked.as_bytes(), Unchecked::Accept), Ok(()), "{unchecked}");
             assert_eq!(self::body(unchecked.as_bytes()), body.as_bytes());
         }
+        // The device side takes the `*XX` marker only.
+        assert_eq!(verify_with(format!("${body}*XX").as_bytes(), Unchecked::Marker), Ok(()));
+        assert_eq!(verify_with(format!("${body}").as_bytes(), Unchecked::Marker), Err(Reject::NoChecksum));
         // A checksum field that is present must be valid whatever the policy.
         for bad in ["*xx", "*X1", "*ZZ", "*6", "*069", "*GGGG", "*", "*69 x"] {
             let line = format!("${body}{bad}");
-            for policy in [Unchecked::Reject, Unchecked::Accept] {
+            for policy in [Unchecked::Reject, Unchecked::Marker, Unchecked::Accept] {
                 assert!(verify_with(line.as_bytes(), policy).is_err(), "{line} {policy:?}");
             }
         }
