@@ -129,20 +129,20 @@ pub enum CleanupError {
         reason: String,
     },
     /// A directory could not be listed.
-    #[error("cannot list {}: {source}", dir.display())]
+    #[error("cannot list {}: {error}", dir.display())]
     Read {
         /// The directory.
         dir: PathBuf,
-        /// OS error.
-        source: std::io::Error,
+        /// OS error (in the message, so not also a `source()`).
+        error: std::io::Error,
     },
     /// A file of the prefix could not be removed.
-    #[error("cannot remove {}: {source}", path.display())]
+    #[error("cannot remove {}: {error}", path.display())]
     Remove {
         /// The file.
         path: PathBuf,
-        /// OS error.
-        source: std::io::Error,
+        /// OS error (in the message, so not also a `source()`).
+        error: std::io::Error,
     },
 }
 
@@ -264,8 +264,8 @@ pub fn cleanup(prefix: &str) -> Result<CleanupReport, CleanupError> {
         match std::fs::remove_file(path) {
             Ok(()) => report.removed.push(path.clone()),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(source) => {
-                first_error.get_or_insert(CleanupError::Remove { path: path.clone(), source });
+            Err(error) => {
+                first_error.get_or_insert(CleanupError::Remove { path: path.clone(), error });
             }
         }
     }
@@ -462,7 +462,7 @@ fn list(dir: &std::path::Path) -> Result<Vec<(Vec<u8>, bool)>, CleanupError> {
     let rd = match std::fs::read_dir(dir) {
         Ok(rd) => rd,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(vec![]),
-        Err(source) => return Err(CleanupError::Read { dir: dir.to_path_buf(), source }),
+        Err(error) => return Err(CleanupError::Read { dir: dir.to_path_buf(), error }),
     };
     // Entries may vanish while we read (other stacks come and go): skip what fails.
     Ok(rd
