@@ -45,13 +45,16 @@
 //!
 //! 1. the prefixes present on the machine are collected from the unambiguous names (and from the
 //!    `node.details` and `.service_tag` files, which also tell whose a node directory is);
-//! 2. a `P N…` file is `P`'s when no other present prefix `Q` that starts with `P` could also produce
-//!    it; otherwise it is `P`'s if its id is a node or port id of `P` (node directories, port tags),
+//! 2. a `P N…` file is `P`'s when no other present prefix `Q` (one that starts with `P`, or that `P`
+//!    starts with) could also have made that name; otherwise it is `P`'s if its id is a node or port id of `P` (node directories, port tags),
 //!    `Q`'s if its id is one of `Q`'s, and *ambiguous* if neither (left alone and reported in
 //!    [`CleanupReport::ambiguous`], never counted as a leftover).
 //!
-//! Prefixes that end in a character that cannot start an id (a letter, `_`, `-`, `.`) are never
-//! ambiguous; `t_bridge_moves_4242` can be, when a `t_bridge_moves_42423` stack exists at the same time.
+//! Two prefixes can only be confused when one is the other followed by digits only
+//! (`t_bridge_moves_4242` and `t_bridge_moves_42423`, two runs of one test binary at the same time);
+//! prefixes that all end in a non-digit never are. In the tests of this repository (measured with
+//! `…_1` and `…_12` in `ipc-types/tests/cleanup.rs`) every such file was resolved by the node and port
+//! ids; none stayed ambiguous.
 //!
 //! # The test guard
 //!
