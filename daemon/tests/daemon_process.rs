@@ -11,6 +11,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use obqac::rt::recorder;
+use obqac_ipc::cleanup::PrefixGuard;
 use obqac_ipc::services::{CONTROLLER_STATUS, GNSS_FIX, IMU_SAMPLE, ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{
     ControllerState, ControllerStatus, CtlCommand, CtlOutcome, GnssFix, ImuSample, IpcConfig, RobotState,
@@ -25,6 +26,10 @@ struct Daemon {
     dir: PathBuf,
     config: PathBuf,
     ipc: IpcConfig,
+    /// Dropped after the child was killed and reaped: removes the prefix's shared memory and
+    /// fails the test if anything stays. (The test's own ports are locals declared after the
+    /// daemon, so they are closed before.)
+    _guard: PrefixGuard,
 }
 
 /// The test config: `extra` goes into `[controller]` (and may open further sections after it).
@@ -63,7 +68,13 @@ impl Daemon {
             .stderr(log);
         adjust(&mut cmd);
         let child = cmd.spawn().unwrap();
-        let d = Self { child: Some(child), dir, config, ipc: IpcConfig { prefix } };
+        let d = Self {
+            child: Some(child),
+            dir,
+            config,
+            _guard: PrefixGuard::new(&prefix),
+            ipc: IpcConfig { prefix },
+        };
         d.wait_ready();
         d
     }

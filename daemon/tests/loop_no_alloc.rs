@@ -81,6 +81,8 @@ fn prepared(text: &str, generation: u64) -> Box<Prepared> {
 
 #[test]
 fn the_full_loop_cycle_never_reaches_the_system_allocator() {
+    // first local, so dropped last: after every port of the prefix was closed
+    let _guard = obqac_ipc::cleanup::PrefixGuard::new(format!("t_noalloc_{}", std::process::id()));
     let ipc = IpcConfig { prefix: format!("t_noalloc_{}", std::process::id()) };
     let text = format!(
         "[ipc]\nprefix = \"{}\"\n[controller]\npose_source = \"odometry\"\npriority = 0\n\

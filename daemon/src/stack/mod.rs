@@ -6,7 +6,7 @@ pub mod config;
 pub mod observe;
 pub mod process;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 pub use config::StackSpec;
@@ -141,22 +141,11 @@ impl Drop for Stack {
     }
 }
 
-/// Removes what iceoryx2 may leave of a prefix once all its processes are gone: its shared-memory
-/// objects in /dev/shm and its files under /tmp/iceoryx2.
+/// Removes what iceoryx2 may leave of a prefix once all its processes are gone (iceoryx2's own
+/// dead-node cleanup, then the files it leaves; see `obqac_ipc::cleanup`). Best effort: nothing
+/// is removed while a node of the prefix is still alive (e.g. an observer still open).
 pub fn remove_shared_memory(prefix: &str) {
-    for dir in [
-        Path::new("/dev/shm"),
-        Path::new("/tmp/iceoryx2"),
-        Path::new("/tmp/iceoryx2/services"),
-        Path::new("/tmp/iceoryx2/nodes"),
-    ] {
-        let Ok(entries) = std::fs::read_dir(dir) else { continue };
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with(prefix) || name.starts_with(&format!("iox2_{prefix}")) {
-                let p = e.path();
-                let _ = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
-            }
-        }
+    if let Err(e) = obqac_ipc::cleanup::cleanup(prefix) {
+        tracing::debug!("iceoryx2 cleanup of prefix `{prefix}`: {e}");
     }
 }

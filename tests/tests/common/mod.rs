@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use obqac::sim::run::{Start, trial_rng};
 use obqac::sim::{Experiment, Scenario};
 use obqac::stack::{Observer, PROCESSES, Stack, StackSpec, find_binary};
+use obqac_ipc::cleanup::PrefixGuard;
 use obqac_ipc::{ConfigFile, ControllerState, CtlCommand, CtlOutcome};
 
 /// Values every HIL stack uses on top of the scenario: realistic sensor noise and actuator lag, no
@@ -55,6 +56,9 @@ pub struct Hil {
     pub obs: Observer,
     pub exp: Experiment,
     pub start: obqac::model::State,
+    /// Dropped last (after the processes were killed and the observer's node closed): removes
+    /// what the prefix left in shared memory and fails the test if anything stays.
+    _guard: PrefixGuard,
 }
 
 /// Launches `scenario` with `HIL_BASE` and then each of `extras` (TOML) laid over it, the robot
@@ -71,9 +75,10 @@ pub fn launch(name: &str, scenario: Scenario, extras: &[&str], seed: u64) -> Hil
     let _ = std::fs::remove_dir_all(&run_dir);
     let prefix = format!("t_hil_{name}_{}", std::process::id());
     let spec = StackSpec::new(run_dir, &prefix, &exp.file, start).unwrap();
+    let guard = PrefixGuard::new(&prefix);
     let stack = Stack::launch(spec).unwrap();
     let obs = Observer::new(&prefix).unwrap();
-    Hil { stack, obs, exp, start }
+    Hil { stack, obs, exp, start, _guard: guard }
 }
 
 impl Hil {
