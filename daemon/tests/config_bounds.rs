@@ -124,3 +124,17 @@ fn simulations_whose_logs_would_not_fit_in_memory_are_refused_before_running() {
         assert!(err.contains("--trials = 100000") && err.contains("(limit 10000000)"), "{sub}: {err}");
     }
 }
+
+#[test]
+fn a_closed_stderr_does_not_turn_a_refused_configuration_into_a_crash() {
+    let d = Dir::new("stderr");
+    let bad = d.file("c.toml", "[controller]\nperiod_s = 0\n");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_obqac-controller"))
+        .arg("--config")
+        .arg(&bad)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take()); // the log's reader is gone before the first line
+    assert_eq!(child.wait().unwrap().code(), Some(2), "the error log line must not panic");
+}

@@ -106,19 +106,28 @@ pub enum ConfigError {
 /// The largest configuration file read, bytes.
 pub const MAX_CONFIG_BYTES: u64 = 1024 * 1024;
 
-/// Values and parser messages are echoed at most this long (a huge value is cut, not repeated).
+/// Words of values and parser messages are echoed at most this long (a huge value is cut).
 const MAX_ECHO_CHARS: usize = 60;
 
-/// `text` cut to [`MAX_ECHO_CHARS`] characters per line, with an ellipsis where it was cut.
+/// Lines of messages are echoed at most this long (after [`MAX_ECHO_CHARS`] per word).
+const MAX_LINE_CHARS: usize = 1000;
+
+/// `text` with every word (a run without spaces) longer than [`MAX_ECHO_CHARS`] cut, with an
+/// ellipsis and its length, and every line cut at [`MAX_LINE_CHARS`]: a huge value is not
+/// repeated, while a list of short key names (an unknown key's "expected one of ...") stays whole.
 pub fn shorten(text: &str) -> String {
+    let cut = |s: &str, max: usize| {
+        let n = s.chars().count();
+        if n > max {
+            format!("{}... ({n} characters)", s.chars().take(max).collect::<String>())
+        } else {
+            s.to_string()
+        }
+    };
     text.lines()
         .map(|line| {
-            if line.chars().count() > MAX_ECHO_CHARS {
-                let cut: String = line.chars().take(MAX_ECHO_CHARS).collect();
-                format!("{cut}... ({} characters)", line.chars().count())
-            } else {
-                line.to_string()
-            }
+            let words: Vec<String> = line.split(' ').map(|w| cut(w, MAX_ECHO_CHARS)).collect();
+            cut(&words.join(" "), MAX_LINE_CHARS)
         })
         .collect::<Vec<_>>()
         .join("\n")
@@ -447,7 +456,7 @@ mod tests {
         assert!(e.len() < 400, "{} characters: {e}", e.len());
         for text in [format!("[bridge]\nrate_hz = \"{long}\n"), format!("[bridge]\nrate_hz = {long}.0\n")] {
             let e = ConfigFile::parse(&text, "t.toml").unwrap_err().to_string();
-            assert!(e.len() < 600, "{} characters: {e}", e.len());
+            assert!(e.len() < 1500, "{} characters: {e}", e.len());
         }
         let e = ConfigError::invalid("a.b", &long, "short").to_string();
         assert!(e.contains("(5000 characters)") && e.len() < 200, "{e}");

@@ -12,5 +12,8 @@ pub fn init(default_level: &str) {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .with_ansi(std::io::stderr().is_terminal())
+        // a closed stderr (`... 2>&1 | head -1`) must not end the process: a log line that
+        // cannot be written is dropped, not reported with a panicking eprintln!
+        .log_internal_errors(false)
         .try_init();
 }
