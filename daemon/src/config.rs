@@ -162,17 +162,8 @@ impl ControllerConfig {
     }
 }
 
-/// Rank of a GGA quality code for the quality gate: 0 none, 1 GPS, 2 DGPS / PPS, 3 RTK float,
-/// 4 RTK fixed; dead reckoning, manual and simulator fixes rank 0.
-pub fn gnss_quality_rank(quality: u8) -> u8 {
-    match quality {
-        1 => 1,
-        2 | 3 => 2,
-        5 => 3,
-        4 => 4,
-        _ => 0,
-    }
-}
+/// The stack's one GNSS quality rank (shared with the GPS driver's gate).
+pub use obqac_ipc::gnss_quality_rank;
 
 impl Validate for ControllerConfig {
     fn validate(&self) -> Result<(), ConfigError> {

@@ -12,17 +12,8 @@ use crate::nmea::{self, Gga, Gst, Sentence, frame};
 use crate::plausibility::{self, Implausible};
 use crate::ratelog::RateLimit;
 
-/// Rank of a GGA quality for the gate: none/DR/manual/sim 0, GPS 1, DGPS/PPS/SBAS 2, RTK float 3,
-/// RTK fixed 4. Float ranks below fixed even though its code is higher.
-pub fn quality_rank(q: u8) -> u8 {
-    match q {
-        1 => 1,
-        2 | 3 | 9 => 2,
-        5 => 3,
-        4 => 4,
-        _ => 0,
-    }
-}
+/// The stack's one GNSS quality rank (shared with the controller's pose check).
+pub use obqac_ipc::gnss_quality_rank as quality_rank;
 
 /// The gate's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
