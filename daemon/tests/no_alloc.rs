@@ -94,11 +94,17 @@ fn obqac_step_with_the_closed_form_allocates_nothing() {
 }
 
 #[test]
-fn obqac_step_with_clarabel_is_measured_not_asserted() {
+fn obqac_step_with_clarabel_allocates_once_per_step_as_documented() {
     // Measured: exactly one allocation per step, inside Clarabel's `solve()` (our wrapper reuses
     // its buffers). Most likely its internal timers: resetting the "solve" timer drops the nested
     // timer maps, which the next solve rebuilds. So the Clarabel path (only needed for a
-    // non-diagonal W) is not allocation-free; the count is printed, not asserted.
+    // non-diagonal W) is not allocation-free, and the README says so. This pins the documented
+    // figure: a change either way (a Clarabel that stops allocating, or a wrapper that starts)
+    // fails here and must be reflected in the README.
     let n = allocations_in_steps(SolverChoice::Clarabel);
     println!("clarabel: {n} allocations in 1950 steps ({:.1} per step)", n as f64 / 1950.0);
+    assert!(
+        (1..=2 * 1950).contains(&n),
+        "{n} allocations in 1950 Clarabel steps (documented: about one per step)"
+    );
 }

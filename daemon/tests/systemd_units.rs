@@ -1,7 +1,7 @@
 //! The units in `systemd/` pass `systemd-analyze verify`: copied into a temp dir with their
 //! `ExecStart=`/`ExecReload=` binaries pointed at this build's binaries (verify checks that they
-//! exist and are executable). Skipped, with a message, where `systemd-analyze` is missing
-//! (`.ci/run` installs it).
+//! exist and are executable). Skipped, with a message, where `systemd-analyze` is missing, except
+//! under CI (`CI` set, as `.ci/run` runs after installing it), where a missing tool fails.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -52,6 +52,8 @@ fn ensure_built(bins: &Path) {
 #[test]
 fn units_pass_systemd_analyze_verify() {
     if Command::new("systemd-analyze").arg("--version").output().is_err() {
+        // .ci/run installs it: under CI a missing tool is a failure, not a pass
+        assert!(std::env::var_os("CI").is_none(), "systemd-analyze is missing under CI (CI is set)");
         println!("SKIPPED: systemd-analyze is not installed (.ci/run installs Debian's systemd package)");
         return;
     }
