@@ -3,6 +3,8 @@
 //! State `q = (theta, x, y, z)` in the world ENU frame (theta CCW from east), command
 //! `u = (omega_z, v_x, v_y, v_z)` with `(v_x, v_y)` in the body frame, forward-left (REP-103).
 
+#![forbid(unsafe_code)]
+
 use nalgebra::{Matrix4, Vector4};
 
 /// A pose `(theta, x, y, z)`.

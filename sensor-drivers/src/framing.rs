@@ -4,6 +4,8 @@
 //! The framers themselves are pure functions over a byte slice (`nmea::frame::extract`,
 //! `vectornav::frame::extract`); this buffer feeds them and keeps what they could not yet use.
 
+#![forbid(unsafe_code)]
+
 /// Why a frame was rejected. Counted per reason, so a log of a bad link says what is wrong.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Reject {

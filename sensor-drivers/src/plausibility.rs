@@ -8,6 +8,8 @@
 //! beyond anything the hardware reports when it works, and far inside what an overflowing or
 //! corrupted field produces.
 
+#![forbid(unsafe_code)]
+
 use obqac_ipc::GnssFix;
 
 use crate::nmea::Gga;

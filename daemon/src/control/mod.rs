@@ -1,6 +1,8 @@
 //! Path-tracking controllers behind one interface: from the measured pose, a preview of the
 //! reference and the previously applied command to the next command.
 
+#![forbid(unsafe_code)]
+
 pub mod factory;
 pub mod limits;
 pub mod lqr;

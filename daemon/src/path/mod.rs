@@ -1,6 +1,8 @@
 //! Paths and the reference trajectory: built-in shapes and waypoint files (`[path]`), resampled
 //! at constant speed.
 
+#![forbid(unsafe_code)]
+
 pub mod csv;
 pub mod reference;
 pub mod shapes;

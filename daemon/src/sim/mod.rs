@@ -1,6 +1,8 @@
 //! The kinematic simulator of the paper's experiments: a plant (eq. 1 with optional noise,
 //! actuator lag and delay), scenarios, single runs and parallel Monte Carlo trials.
 
+#![forbid(unsafe_code)]
+
 pub mod config;
 pub mod experiment;
 pub mod plant;

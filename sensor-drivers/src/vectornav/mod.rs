@@ -1,6 +1,8 @@
 //! VectorNav VN-200 protocols: binary output packets, ASCII messages, and the register commands of
 //! the optional device configuration. No Rust VectorNav crate exists; this one is ~600 lines.
 
+#![forbid(unsafe_code)]
+
 pub mod ascii;
 pub mod binary;
 pub mod command;

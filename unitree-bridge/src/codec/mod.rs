@@ -5,6 +5,8 @@
 //! Contract: decoders take any byte slice and return a typed [`DecodeError`] instead of panicking;
 //! encoders write every byte of the datagram (nothing is left from a previous use of the buffer).
 
+#![forbid(unsafe_code)]
+
 pub mod crc;
 pub mod high_cmd;
 pub mod high_state;
