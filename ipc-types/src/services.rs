@@ -125,14 +125,33 @@ pub enum IpcError {
         /// iceoryx2's error.
         reason: String,
     },
-    /// Sending or receiving failed (the peer's shared memory is gone or corrupt).
-    #[error("transfer on `{name}` failed: {reason}")]
+    /// Sending or receiving failed (the peer's shared memory is gone or corrupt). Carries
+    /// iceoryx2's own error values, so the real-time loop formats nothing when it happens.
+    #[error("transfer on `{name}` failed: {failure:?}")]
     Transfer {
+        /// Service name.
+        name: &'static str,
+        /// What failed.
+        failure: TransferFailure,
+    },
+    /// An operator request could not be sent or its reply not received (client side, not
+    /// real-time).
+    #[error("request on `{name}` failed: {reason}")]
+    Request {
         /// Service name.
         name: &'static str,
         /// iceoryx2's error.
         reason: String,
     },
+}
+
+/// The iceoryx2 error behind an [`IpcError::Transfer`] (`Copy`: no allocation, no formatting).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TransferFailure {
+    /// Publishing a sample failed.
+    Send(iceoryx2::port::SendError),
+    /// Taking a sample or a request failed.
+    Receive(iceoryx2::port::ReceiveError),
 }
 
 /// Creates the process's iceoryx2 node inside the configured prefix, with iceoryx2's signal handling
@@ -216,7 +235,7 @@ impl<P: Debug + ZeroCopySend + Copy + 'static> TopicPublisher<P> {
         let delivered = self
             .publisher
             .send_copy(sample)
-            .map_err(|e| IpcError::Transfer { name: self.name, reason: format!("{e:?}") })?;
+            .map_err(|e| IpcError::Transfer { name: self.name, failure: TransferFailure::Send(e) })?;
         let _ = self.notifier.notify();
         Ok(delivered)
     }
@@ -249,7 +268,7 @@ impl<P: Debug + ZeroCopySend + Copy + 'static> TopicSubscriber<P> {
         match self.subscriber.receive() {
             Ok(Some(sample)) => Ok(Some(*sample.payload())),
             Ok(None) => Ok(None),
-            Err(e) => Err(IpcError::Transfer { name: self.name, reason: format!("{e:?}") }),
+            Err(e) => Err(IpcError::Transfer { name: self.name, failure: TransferFailure::Receive(e) }),
         }
     }
 
@@ -352,7 +371,10 @@ impl CtlServer {
                 Ok(Some(a)) => a,
                 Ok(None) => return Ok(n),
                 Err(e) => {
-                    return Err(IpcError::Transfer { name: CONTROLLER_CTL, reason: format!("{e:?}") });
+                    return Err(IpcError::Transfer {
+                        name: CONTROLLER_CTL,
+                        failure: TransferFailure::Receive(e),
+                    });
                 }
             };
             let reply = answer(active.payload());
@@ -405,7 +427,7 @@ impl CtlClient {
     ) -> Result<CtlReply, CtlError> {
         self.seq += 1;
         let request = CtlRequest { seq: self.seq, command: command as u8, _pad: [0; 7] };
-        let transfer = |e: String| CtlError::Ipc(IpcError::Transfer { name: CONTROLLER_CTL, reason: e });
+        let transfer = |e: String| CtlError::Ipc(IpcError::Request { name: CONTROLLER_CTL, reason: e });
         let pending = self.client.send_copy(request).map_err(|e| transfer(format!("{e:?}")))?;
         if pending.number_of_server_connections() == 0 {
             return Err(CtlError::NoDaemon(self.prefix.clone()));
