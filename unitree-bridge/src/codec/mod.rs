@@ -10,6 +10,7 @@
 pub mod crc;
 pub mod high_cmd;
 pub mod high_state;
+pub mod limits;
 pub mod remote;
 
 pub use crc::{WireCrc, decrypt_crc, encrypt_crc, packet_crc, sdk_accepts, sdk_crc32};

@@ -2,7 +2,7 @@
 //! `z` following the commanded height, driven through a first-order lag and the Go1 limits.
 //! Pure and deterministic (no clock, no I/O), so it is unit-tested directly.
 
-use crate::codec::{HighCmd, gait, mode};
+use crate::codec::{HighCmd, gait, limits, mode};
 
 /// Body height when lying down (stand down / damping), m.
 pub const LYING_HEIGHT_M: f64 = 0.08;
@@ -24,11 +24,12 @@ fn finite_or_zero(v: f32) -> f64 {
 
 /// The Go1's own limits per gait: (vx_min, vx_max, vy_max, yaw_max).
 pub fn gait_limits(gait_type: u8) -> (f64, f64, f64, f64) {
-    match gait_type {
-        gait::TROT_RUNNING => (-2.5, 3.5, 1.0, 4.0),
-        gait::CLIMB_STAIR => (-0.2, 0.25, 0.15, 0.7),
-        _ => (-1.1, 1.5, 1.0, 4.0),
-    }
+    let l = match gait_type {
+        gait::TROT_RUNNING => limits::TROT_RUNNING_LIMITS,
+        gait::CLIMB_STAIR => limits::STAIR_LIMITS,
+        _ => limits::TROT_LIMITS,
+    };
+    (-l.backward, l.forward, l.lateral, l.yaw)
 }
 
 /// What the robot does for a command (`None` = no command: idle stand). Returns the target and the
@@ -36,7 +37,8 @@ pub fn gait_limits(gait_type: u8) -> (f64, f64, f64, f64) {
 pub fn target_from_cmd(cmd: Option<&HighCmd>, default_height_m: f64) -> (Target, u8) {
     let stand = |z| Target { u: [0.0; 3], z };
     let Some(c) = cmd else { return (stand(default_height_m), mode::IDLE) };
-    let height = default_height_m + finite_or_zero(c.body_height).clamp(-0.13, 0.03);
+    let (lo, hi) = limits::BODY_HEIGHT_DELTA_RANGE;
+    let height = default_height_m + finite_or_zero(c.body_height).clamp(lo, hi);
     let t = match c.mode {
         mode::WALK => {
             let (vx_min, vx_max, vy_max, yaw_max) = gait_limits(c.gait_type);
