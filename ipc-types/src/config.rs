@@ -109,11 +109,11 @@ pub const MAX_CONFIG_BYTES: u64 = 1024 * 1024;
 /// Words of values and parser messages are echoed at most this long (a huge value is cut).
 const MAX_ECHO_CHARS: usize = 60;
 
-/// Lines of messages are echoed at most this long (after [`MAX_ECHO_CHARS`] per word).
+/// Lines of messages are echoed at most this long (after `MAX_ECHO_CHARS` per word).
 const MAX_LINE_CHARS: usize = 1000;
 
-/// `text` with every word (a run without spaces) longer than [`MAX_ECHO_CHARS`] cut, with an
-/// ellipsis and its length, and every line cut at [`MAX_LINE_CHARS`]: a huge value is not
+/// `text` with every word (a run without spaces) longer than `MAX_ECHO_CHARS` cut, with an
+/// ellipsis and its length, and every line cut at `MAX_LINE_CHARS`: a huge value is not
 /// repeated, while a list of short key names (an unknown key's "expected one of ...") stays whole.
 pub fn shorten(text: &str) -> String {
     let cut = |s: &str, max: usize| {
