@@ -4,10 +4,9 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use anyhow::Context;
-use obqac_ipc::config::{ConfigError, ConfigFile, load_or_default};
+use obqac_ipc::config::{ConfigFile, load_or_default};
 
 use crate::config::Backoff;
 use crate::driver::{Replay, Source};
@@ -93,59 +92,9 @@ pub fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Why a sensor binary stopped with a failure.
-#[derive(Debug, thiserror::Error)]
-pub enum DriverError {
-    /// The configuration file is unreadable or invalid (unknown section or key, wrong type, value
-    /// out of range): exit status 2.
-    #[error("invalid configuration: {0}")]
-    Config(#[source] Box<ConfigError>),
-    /// A command-line override made the configuration invalid: exit status 2.
-    #[error("invalid configuration after command-line overrides: {0}")]
-    Override(#[source] Box<ConfigError>),
-    /// Any other failure (ports, shared memory, signals): exit status 1.
-    #[error("{0:#}")]
-    Runtime(#[from] anyhow::Error),
-}
-
-impl From<ConfigError> for DriverError {
-    fn from(e: ConfigError) -> Self {
-        DriverError::Config(Box::new(e))
-    }
-}
-
-impl DriverError {
-    /// A command-line override made the configuration invalid.
-    pub fn overridden(e: ConfigError) -> Self {
-        DriverError::Override(Box::new(e))
-    }
-
-    /// The process exit status of this failure.
-    pub fn exit_code(&self) -> u8 {
-        match self {
-            DriverError::Config(_) | DriverError::Override(_) => 2,
-            DriverError::Runtime(_) => 1,
-        }
-    }
-
-    /// The one-line message (multi-line parser messages joined).
-    pub fn message(&self) -> String {
-        self.to_string().split('\n').map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
-    }
-}
-
-/// The exit of a sensor binary's `main`: 0 on success, else the failure's status after one line
-/// `<program>: <message>` on stderr (never a backtrace, whatever `RUST_BACKTRACE` says; a closed
-/// stderr is ignored).
-pub fn exit(program: &str, result: Result<(), DriverError>) -> ExitCode {
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            let _ = writeln!(std::io::stderr(), "{program}: {}", e.message());
-            ExitCode::from(e.exit_code())
-        }
-    }
-}
+/// Why a sensor binary stopped, and the end of its `main`: the stack's shared exit statuses (2 for
+/// an invalid configuration, 1 for other failures, one line on stderr, never a backtrace).
+pub use obqac_ipc::exit::{ExitError as DriverError, exit};
 
 /// The `--json` output on stdout: one line per sample, flushed per line when following a live
 /// stream. A failed write closes it: a reader that went away (`| head`, broken pipe) ends the

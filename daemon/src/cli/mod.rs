@@ -10,7 +10,6 @@ pub mod replay;
 pub mod report;
 pub mod sim;
 
-use std::io::Write;
 use std::path::PathBuf;
 
 use obqac_ipc::ConfigFile;
@@ -28,20 +27,17 @@ macro_rules! out {
     ($($t:tt)*) => { $crate::cli::print_out(format_args!($($t)*)) };
 }
 
-/// Writes to standard output; a closed pipe is not an error (the reader has what it wanted), any
-/// other write error is reported once on standard error.
+/// Writes to standard output ([`obqac_ipc::exit::write_stdout`]: a closed pipe is not an error,
+/// the reader has what it wanted); any other write error is reported once on standard error.
 pub fn print_out(args: std::fmt::Arguments) {
     use std::sync::atomic::{AtomicBool, Ordering};
     static CLOSED: AtomicBool = AtomicBool::new(false);
     if CLOSED.load(Ordering::Relaxed) {
         return;
     }
-    let mut out = std::io::stdout().lock();
-    if let Err(e) = out.write_fmt(args).and_then(|()| out.flush()) {
+    if let Err(e) = obqac_ipc::exit::write_stdout(args) {
         CLOSED.store(true, Ordering::Relaxed);
-        if e.kind() != std::io::ErrorKind::BrokenPipe {
-            eprintln!("warning: standard output: {e}; output stops here");
-        }
+        eprintln!("warning: standard output: {e}; output stops here");
     }
 }
 

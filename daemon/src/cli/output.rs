@@ -126,11 +126,7 @@ fn table(rows: &[(&str, String)]) -> String {
 
 /// Writes `text` to standard output; a closed pipe (`obqac sim | head`) is not an error.
 pub fn emit(text: &str) -> std::io::Result<()> {
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        other => other,
-    }
+    obqac_ipc::exit::write_stdout(format_args!("{text}"))
 }
 
 /// Writes the per-step log as CSV.
