@@ -562,16 +562,32 @@ fn status_until(
     }
 }
 
-#[test]
-fn a_sighup_with_a_path_implying_an_astronomical_reference_is_refused_and_tracking_goes_on() {
-    let d = Daemon::start("astro", "");
-    let _sensors = FakeSensors::start(&d.ipc, Source::Odometry);
+/// A daemon that is tracking, fed by fake odometry and watched by an observer. Fields drop in
+/// this order: the observer's and the sensors' ports close before the daemon (and its prefix
+/// guard) goes.
+struct Tracking {
+    obs: Observer,
+    _sensors: FakeSensors,
+    d: Daemon,
+}
+
+/// Starts a daemon with `controller_extra`, feeds it and starts tracking.
+fn tracking(name: &str, controller_extra: &str) -> Tracking {
+    let d = Daemon::start(name, controller_extra);
+    let sensors = FakeSensors::start(&d.ipc, Source::Odometry);
     let mut obs = Observer::new(&d.ipc);
     obs.collect(Duration::from_millis(200));
     d.ctl(CtlCommand::Start);
     obs.until(Duration::from_millis(300), |c, _| c.hold == 0);
-    reload_with(&d, "[path]\nscale = 10000.0\nspeed_mps = 0.01\nend = \"loop\"\nlaps = 1000\n");
-    let r = status_until(&d, Duration::from_secs(5), |r| r.reloads_processed >= 1);
+    Tracking { obs, _sensors: sensors, d }
+}
+
+#[test]
+fn a_sighup_with_a_path_implying_an_astronomical_reference_is_refused_and_tracking_goes_on() {
+    let mut t = tracking("astro", "");
+    let (obs, d) = (&mut t.obs, &t.d);
+    reload_with(d, "[path]\nscale = 10000.0\nspeed_mps = 0.01\nend = \"loop\"\nlaps = 1000\n");
+    let r = status_until(d, Duration::from_secs(5), |r| r.reloads_processed >= 1);
     assert_eq!((r.reload_failures, r.config_generation), (1, 1), "{}", d.log());
     assert!(d.log().contains("the reference would have"), "{}", d.log());
     let (cmds, _) = obs.collect(Duration::from_millis(300));
@@ -584,21 +600,17 @@ fn a_sighup_with_a_path_implying_an_astronomical_reference_is_refused_and_tracki
 
 #[test]
 fn reloads_12_ms_apart_are_coalesced_and_the_newest_valid_file_wins() {
-    let d = Daemon::start("coalesce", "");
-    let _sensors = FakeSensors::start(&d.ipc, Source::Odometry);
-    let mut obs = Observer::new(&d.ipc);
-    obs.collect(Duration::from_millis(200));
-    d.ctl(CtlCommand::Start);
-    obs.until(Duration::from_millis(300), |c, _| c.hold == 0);
+    let t = tracking("coalesce", "");
+    let d = &t.d;
     for budget in ["0.011", "0.012", "0.013"] {
-        reload_with(&d, &format!("budget_s = {budget}\n"));
+        reload_with(d, &format!("budget_s = {budget}\n"));
         std::thread::sleep(Duration::from_millis(12));
     }
     // SIGHUPs that arrive while one is being read merge into one: what counts is that the
     // newest file runs and no valid one was refused
     let third = std::fs::read(&d.config).unwrap();
     let newest = obqac_ipc::config::fnv1a64(&third);
-    let r = status_until(&d, Duration::from_secs(5), |r| {
+    let r = status_until(d, Duration::from_secs(5), |r| {
         r.config_digest == newest && r.config_generation == r.accepted_generation
     });
     assert_eq!(r.reload_failures, 0, "{}", d.log());
@@ -623,12 +635,8 @@ fn reloads_12_ms_apart_are_coalesced_and_the_newest_valid_file_wins() {
 
 #[test]
 fn a_stall_of_the_controller_holds_until_an_operator_resume() {
-    let d = Daemon::start("stall", "");
-    let _sensors = FakeSensors::start(&d.ipc, Source::Odometry);
-    let mut obs = Observer::new(&d.ipc);
-    obs.collect(Duration::from_millis(200));
-    d.ctl(CtlCommand::Start);
-    obs.until(Duration::from_millis(300), |c, _| c.hold == 0);
+    let mut t = tracking("stall", "");
+    let (obs, d) = (&mut t.obs, &t.d);
     d.signal(libc::SIGSTOP);
     std::thread::sleep(Duration::from_secs(1));
     d.signal(libc::SIGCONT);

@@ -250,18 +250,15 @@ impl PathConfig {
     pub fn reference(&self, ts: f64, pad: usize) -> Result<Reference, PathError> {
         let line = self.polyline()?;
         self.check_size(line.length(), ts, pad)?;
-        let end = match self.end {
-            EndMode::Stop => End::Stop,
-            EndMode::Loop if line.is_closed() => End::Loop(self.laps),
-            EndMode::Loop => {
-                return Err(ConfigError::invalid(
-                    "path.end",
-                    "\"loop\"",
-                    "needs a closed path (first point = last point)",
-                )
-                .into());
-            }
-        };
+        if self.end == EndMode::Loop && !line.is_closed() {
+            return Err(ConfigError::invalid(
+                "path.end",
+                "\"loop\"",
+                "needs a closed path (first point = last point)",
+            )
+            .into());
+        }
+        let end = self.reference_end();
         let heading = match self.heading {
             HeadingMode::Tangent => Heading::Tangent,
             HeadingMode::FacePoint => Heading::FacePoint(self.face_point),
