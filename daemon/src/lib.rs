@@ -1,12 +1,19 @@
-//! OBQAC: a single-step optimisation-based kinematic path-tracking controller for the Unitree Go1
-//! (Deniz & Auat Cheein), with the paper's baselines, paths, kinematic simulator and metrics.
+//! The controller daemon's runtime (`obqac-controller`): pose assembly, the state machine, the
+//! real-time loop on an absolute time grid, deadlines, reload, telemetry, the recorder and the
+//! systemd protocol (through [`obqac_ipc::sd_notify`]).
+//!
+//! Threads: the **loop thread** (`obqac-rt`, pinned, SCHED_FIFO when permitted) owns every iceoryx2
+//! port and runs [`engine::Engine`] once per period; the **main thread** owns the signals, the
+//! reload (parse, validate, build), the recorder and all log output. They share only atomics
+//! ([`telemetry::Shared`]) and three bounded lock-free SPSC rings (records out, prepared
+//! configurations in, retired configurations out).
 
-pub mod analysis;
-pub mod cli;
-pub mod config;
-pub mod control;
-pub mod model;
-pub mod path;
-pub mod rt;
-pub mod sim;
-pub mod stack;
+pub mod engine;
+pub mod loop_timer;
+pub mod pose;
+pub mod prepared;
+pub mod recorder;
+pub mod reload;
+pub mod runtime;
+pub mod state_machine;
+pub mod telemetry;

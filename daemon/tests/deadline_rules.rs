@@ -2,9 +2,9 @@
 //! wakes later than `max_lateness_s` or computes longer than the budget publishes hold in that same
 //! cycle; a burst of `overrun_burst` such cycles latches a fault.
 
-use obqac::rt::engine::Engine;
-use obqac::rt::prepared::Prepared;
-use obqac::rt::telemetry::Shared;
+use obqac_daemon::engine::Engine;
+use obqac_daemon::prepared::Prepared;
+use obqac_daemon::telemetry::Shared;
 use obqac_ipc::{ConfigFile, ControllerState, CtlCommand, CtlRequest, RobotState};
 
 const TS_NS: u64 = 50_000_000;

@@ -2,8 +2,8 @@
 //! way: a fix the driver passes is one the controller accepts, and the other way round, for every
 //! quality code and every minimum both accept in their configuration.
 
-use obqac::config::{ControllerConfig, PoseSource};
-use obqac::rt::pose::{Inputs, PoseConfig, assemble};
+use obqac_core::setup::{ControllerConfig, PoseSource};
+use obqac_daemon::pose::{Inputs, PoseConfig, assemble};
 use obqac_ipc::{GnssFix, ImuSample, RobotState};
 use obqac_sensors::gps::Gate;
 

@@ -14,9 +14,9 @@ use std::cell::Cell;
 use std::sync::Arc;
 use std::time::Duration;
 
-use obqac::rt::prepared::Prepared;
-use obqac::rt::runtime::{Handover, Ports, RtLoop};
-use obqac::rt::telemetry::{self, Shared};
+use obqac_daemon::prepared::Prepared;
+use obqac_daemon::runtime::{Handover, Ports, RtLoop};
+use obqac_daemon::telemetry::{self, Shared};
 use obqac_ipc::pool_alloc::{self, PoolAllocator};
 use obqac_ipc::sd_notify::SdNotify;
 use obqac_ipc::services::{CONTROLLER_STATUS, GNSS_FIX, ROBOT_STATE, VELOCITY_COMMAND};
@@ -225,8 +225,8 @@ fn the_full_loop_cycle_never_reaches_the_system_allocator() {
 
 #[test]
 fn our_part_of_the_cycle_does_not_allocate() {
-    use obqac::rt::engine::Engine;
-    use obqac::rt::telemetry::Telemetry;
+    use obqac_daemon::engine::Engine;
+    use obqac_daemon::telemetry::Telemetry;
     use obqac_ipc::CtlRequest;
 
     let text = "[controller]\npose_source = \"odometry\"\nhealthy_before_resume_s = 0.0\n[path]\nanchor = \"start_pose\"\n";

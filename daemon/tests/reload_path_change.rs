@@ -2,9 +2,9 @@
 //! engine: the robot holds until the operator resumes, and the resume continues from the new
 //! path's reference nearest the robot, within the lap the robot was in.
 
-use obqac::rt::engine::Engine;
-use obqac::rt::prepared::Prepared;
-use obqac::rt::telemetry::Shared;
+use obqac_daemon::engine::Engine;
+use obqac_daemon::prepared::Prepared;
+use obqac_daemon::telemetry::Shared;
 use obqac_ipc::{ConfigFile, ControllerState, ControllerStatus, CtlCommand, CtlRequest, RobotState};
 
 const TS_NS: u64 = 50_000_000;

@@ -28,6 +28,17 @@ pub fn mono_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// [`mono_ns`] as the core's [`obqac_core::time::Clock`]: the clock the daemon and the tool hand
+/// to the controllers (the NMPC's wall-time cap) and to the simulator's compute-time measurement.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct MonoClock;
+
+impl obqac_core::time::Clock for MonoClock {
+    fn now(&self) -> std::time::Duration {
+        std::time::Duration::from_nanos(mono_ns())
+    }
+}
+
 /// Stamps at most this far after the reader's `now` count as fresh (age 0): a process reads its
 /// clock, then takes a sample that another core stamped a moment later. Further in the future
 /// means a broken clock or sample, and counts as never received.

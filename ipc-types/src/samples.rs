@@ -397,20 +397,8 @@ impl ControllerStatus {
     ];
 }
 
-/// Rank of a GGA quality code for every quality gate of the stack (the GPS driver's and the
-/// controller's): 0 none, dead reckoning (6), manual (7), simulator (8) and unknown codes; 1 GPS;
-/// 2 DGPS (2), PPS (3) and SBAS/WAAS (9); 3 RTK float (5); 4 RTK fixed (4). Float ranks below fixed
-/// although its code is higher. A gate with minimum code `m` passes code `q` when
-/// `rank(q) > 0 && rank(q) >= rank(m)`.
-pub const fn gnss_quality_rank(quality: u8) -> u8 {
-    match quality {
-        1 => 1,
-        2 | 3 | 9 => 2,
-        5 => 3,
-        4 => 4,
-        _ => 0,
-    }
-}
+/// The stack's one GNSS quality rank (defined with the other robot facts in the core).
+pub use obqac_core::gnss::quality_rank as gnss_quality_rank;
 
 /// An operator command to `obqac-controller` (request of the `controller/ctl` service).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

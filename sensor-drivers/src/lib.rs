@@ -8,6 +8,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod config_keys;
 pub mod driver;
 pub mod fake;
 pub mod frames;

@@ -6,7 +6,7 @@ mod common;
 use std::time::Duration;
 
 use common::Hil;
-use obqac::sim::Scenario;
+use obqac_core::sim::Scenario;
 use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, mono_ns};
 
 /// No actuator lag, so the fake robot's true velocity is its commanded velocity.

@@ -6,7 +6,7 @@ mod common;
 
 use std::time::Duration;
 
-use obqac::sim::Scenario;
+use obqac_core::sim::Scenario;
 use obqac_ipc::{ControllerState, CtlCommand};
 
 fn rss_kib(pid: u32) -> u64 {

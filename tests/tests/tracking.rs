@@ -6,11 +6,11 @@ mod common;
 
 use std::time::Duration;
 
-use obqac::analysis::metrics::{self, Metrics};
-use obqac::control::Controller;
-use obqac::model::Control;
-use obqac::sim::Scenario;
-use obqac::sim::run::{run_once, trial_rng};
+use obqac_core::analysis::metrics::{self, Metrics};
+use obqac_core::control::Controller;
+use obqac_core::model::Control;
+use obqac_core::sim::Scenario;
+use obqac_core::sim::run::{run_once, trial_rng};
 use obqac_ipc::ControllerState;
 
 /// The pure simulation of the same run, and its smallest margin to the reach thresholds after the

@@ -10,5 +10,6 @@
 pub mod bridge;
 pub mod cli;
 pub mod codec;
+pub mod config_keys;
 pub mod fake_go1;
 pub mod rt;

@@ -14,11 +14,11 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use obqac::rt::prepared::Prepared;
-use obqac::rt::recorder::Recorder;
-use obqac::rt::reload::Supervisor;
-use obqac::rt::runtime::{self, Handover};
-use obqac::rt::telemetry::{self, Shared};
+use obqac_daemon::prepared::Prepared;
+use obqac_daemon::recorder::Recorder;
+use obqac_daemon::reload::Supervisor;
+use obqac_daemon::runtime::{self, Handover};
+use obqac_daemon::telemetry::{self, Shared};
 use obqac_ipc::ConfigFile;
 use obqac_ipc::sd_notify::SdNotify;
 
@@ -52,8 +52,13 @@ fn main() -> ExitCode {
         }
     };
     if args.check {
-        obqac::outln!("{}: valid", args.config.display());
-        return ExitCode::SUCCESS;
+        return match obqac_ipc::exit::write_stdout(format_args!("{}: valid\n", args.config.display())) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                tracing::error!("writing to stdout: {e}");
+                ExitCode::from(1)
+            }
+        };
     }
     match run(args, prepared) {
         Ok(()) => ExitCode::SUCCESS,

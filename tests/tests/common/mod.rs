@@ -3,12 +3,12 @@
 #![allow(dead_code)]
 
 use std::path::PathBuf;
-use std::sync::{Mutex, MutexGuard, Once};
+use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use obqac::sim::run::{Start, trial_rng};
-use obqac::sim::{Experiment, Scenario};
-use obqac::stack::{Observer, PROCESSES, Stack, StackSpec, find_binary};
+use obqac::stack::{Observer, PROCESSES, Stack, StackSpec};
+use obqac_core::sim::run::{Start, trial_rng};
+use obqac_core::sim::{Experiment, Scenario};
 use obqac_ipc::cleanup::PrefixGuard;
 use obqac_ipc::{ConfigFile, ControllerState, CtlCommand, CtlOutcome};
 
@@ -21,7 +21,6 @@ pub const HIL_BASE: &str = "\
 [sim]\nnoise_pos_sigma_m = 0.01\nnoise_heading_sigma_rad = 0.005\nactuator_tau_s = 0.1\n\
 [controller]\npriority = 0\nimu_max_age_s = 0.25\ngnss_max_age_s = 0.5\nrobot_max_age_s = 0.3\n";
 
-static BUILD: Once = Once::new();
 static EXCLUSIVE: Mutex<()> = Mutex::new(());
 
 /// One stack at a time per test binary: two cores do not run two full stacks with real-time
@@ -30,23 +29,11 @@ pub fn exclusive() -> MutexGuard<'static, ()> {
     EXCLUSIVE.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Makes sure the stack's binaries exist next to the test binary: `cargo test --workspace` builds
-/// them; when this test crate runs alone they are built here.
+/// Makes sure the stack's binaries exist next to the test binary (built here when this test crate
+/// runs alone).
 pub fn ensure_binaries() {
-    BUILD.call_once(|| {
-        if PROCESSES.iter().all(|p| find_binary(p).is_some()) {
-            return;
-        }
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = std::process::Command::new(cargo)
-            .args(["build", "--workspace", "--bins"])
-            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-            .status()
-            .expect("running cargo build");
-        assert!(status.success(), "cargo build of the stack's binaries failed");
-    });
     for p in PROCESSES {
-        assert!(find_binary(p).is_some(), "{p} not found next to the test binary");
+        obqac::stack::test_binary(p);
     }
 }
 
@@ -55,7 +42,7 @@ pub struct Hil {
     pub stack: Stack,
     pub obs: Observer,
     pub exp: Experiment,
-    pub start: obqac::model::State,
+    pub start: obqac_core::model::State,
     /// Dropped last (after the processes were killed and the observer's node closed): removes
     /// what the prefix left in shared memory and fails the test if anything stays.
     _guard: PrefixGuard,

@@ -1,0 +1,224 @@
+//! `obqac config check FILE`: validates every section of a configuration file with the validator
+//! of the crate that owns it (the controller's here, `[bridge]`/`[fake_go1]` with obqac-unitree's,
+//! `[gps]`/`[imu]`/`[fake_sensors]` with obqac-sensors'), naming the key and the allowed range of
+//! every problem. Starts nothing. Exit status 2 on an invalid file, 0 with a one-line summary.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS};
+use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig};
+use obqac_unitree::bridge::BridgeConfig;
+use obqac_unitree::fake_go1::FakeGo1Config;
+
+use super::CliError;
+use obqac_core::control::ControllerSpec;
+use obqac_core::path::PathConfig;
+use obqac_core::setup::{ControllerConfig, ControllerKind, LimitsConfig};
+use obqac_daemon::prepared::{Prepared, lever_arm};
+use obqac_daemon::recorder::RecorderConfig;
+
+/// Arguments of `obqac config check`.
+#[derive(Args, Debug, Clone)]
+pub struct ConfigCheckArgs {
+    /// The configuration file.
+    pub file: PathBuf,
+}
+
+/// Checks one section: `None` when the file does not have it.
+fn check_section(file: &ConfigFile, name: &str) -> Option<Result<String, String>> {
+    if !file.has(name) {
+        return None;
+    }
+    let e = |r: Result<(), String>| r.map(|_| "ok".to_string());
+    let owned =
+        |r: Result<(), obqac_ipc::ConfigError>| r.map(|_| "ok".to_string()).map_err(|e| e.to_string());
+    Some(match name {
+        "ipc" => e(file.section::<IpcConfig>(name).map(drop).map_err(|e| e.to_string())),
+        "controller" => e(file.section::<ControllerConfig>(name).map(drop).map_err(|e| e.to_string())),
+        "path" => e(file
+            .section::<PathConfig>(name)
+            .map_err(|e| e.to_string())
+            .and_then(|p| p.reference(0.05, 1).map(drop).map_err(|e| e.to_string()))),
+        "limits" => e(file.section::<LimitsConfig>(name).map(drop).map_err(|e| e.to_string())),
+        "obqac" | "nmpc" | "inmpc" | "lqr" => {
+            let kind = match name {
+                "obqac" => ControllerKind::Obqac,
+                "nmpc" => ControllerKind::Nmpc,
+                "inmpc" => ControllerKind::Inmpc,
+                _ => ControllerKind::Lqr,
+            };
+            e(ControllerSpec::from_config(kind, file, None).map(drop).map_err(|e| e.to_string()))
+        }
+        "sim" => e(file.section::<obqac_core::sim::SimConfig>(name).map(drop).map_err(|e| e.to_string())),
+        "recorder" => e(file.section::<RecorderConfig>(name).map(drop).map_err(|e| e.to_string())),
+        "bridge" => owned(file.section::<BridgeConfig>(name).map(drop)),
+        "fake_go1" => owned(file.section::<FakeGo1Config>(name).map(drop)),
+        // The controller reads the antenna lever arm from [gps] too: check its view as well.
+        "gps" => owned(file.section::<GpsConfig>(name).map(drop))
+            .and_then(|_| e(lever_arm(file).map(drop).map_err(|e| e.to_string()))),
+        "imu" => owned(file.section::<ImuConfig>(name).map(drop)),
+        "fake_sensors" => owned(file.section::<FakeSensorsConfig>(name).map(drop)),
+        other => Err(format!("section [{other}] has no validator in obqac")),
+    })
+}
+
+/// Runs `obqac config check`.
+pub fn run(args: &ConfigCheckArgs) -> Result<(), CliError> {
+    let summary = check_file(&args.file).map_err(|problems| {
+        for p in &problems {
+            eprintln!("{p}");
+        }
+        CliError::Usage(format!("{}: {} problem(s)", args.file.display(), problems.len()))
+    })?;
+    crate::outln!("{summary}");
+    Ok(())
+}
+
+/// Checks a whole file: the one-line "ok" summary, or every problem found (each naming its key).
+pub fn check_file(path: &std::path::Path) -> Result<String, Vec<String>> {
+    let file = ConfigFile::load(path).map_err(|e| vec![e.to_string()])?;
+    let mut problems = vec![];
+    let mut present = vec![];
+    for name in SECTIONS {
+        match check_section(&file, name) {
+            None => {}
+            Some(Ok(_)) => present.push(*name),
+            Some(Err(e)) => problems.push(format!("[{name}] INVALID: {e}")),
+        }
+    }
+    // The sections together, as the controller daemon will build them.
+    if let Err(e) = Prepared::from_file(&file, None) {
+        problems.push(format!("obqac-controller: INVALID: {e}"));
+    }
+    if !problems.is_empty() {
+        return Err(problems);
+    }
+    Ok(format!(
+        "ok: {}: {} section(s) valid ({}); defaults for the rest",
+        path.display(),
+        present.len(),
+        present.join(", ")
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One real key per section, so a typo of it is an unknown key of that section.
+    const FULL: &[(&str, &str)] = &[
+        ("ipc", "prefix = \"t_check\""),
+        ("controller", "period_s = 0.05"),
+        ("path", "speed_mps = 0.35"),
+        ("limits", "velocity_max = [1.0, 1.0, 1.0, 0.1]"),
+        ("obqac", "k1 = 0.1"),
+        ("nmpc", "horizon = 10"),
+        ("inmpc", "horizon = 10"),
+        ("lqr", "horizon = 10"),
+        ("sim", "settle_s = 10.0"),
+        ("gps", "baud = 57600"),
+        ("imu", "baud = 115200"),
+        ("bridge", "rate_hz = 500.0"),
+        ("fake_go1", "state_rate_hz = 100.0"),
+        ("fake_sensors", "gps_rate_hz = 10.0"),
+        ("recorder", "max_file_mb = 64.0"),
+    ];
+
+    fn text(typo_in: Option<&str>) -> String {
+        FULL.iter()
+            .map(|(s, kv)| {
+                let kv = if Some(*s) == typo_in { kv.replacen(" =", "_typo =", 1) } else { kv.to_string() };
+                format!("[{s}]\n{kv}\n")
+            })
+            .collect()
+    }
+
+    fn check_text(name: &str, text: &str) -> Result<String, Vec<String>> {
+        let dir = std::env::temp_dir().join(format!("obqac_check_{}_{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("obqac.toml");
+        std::fs::write(&path, text).unwrap();
+        let r = check_file(&path);
+        std::fs::remove_dir_all(&dir).unwrap();
+        r
+    }
+
+    #[test]
+    fn the_list_covers_every_section() {
+        let mut names: Vec<_> = FULL.iter().map(|(s, _)| *s).collect();
+        names.sort_unstable();
+        let mut all = SECTIONS.to_vec();
+        all.sort_unstable();
+        assert_eq!(names, all);
+    }
+
+    #[test]
+    fn a_full_valid_file_passes_with_a_one_line_summary() {
+        let ok = check_text("full", &text(None)).unwrap();
+        assert!(ok.starts_with("ok: ") && !ok.contains('\n'), "{ok}");
+        assert!(ok.contains(&format!("{} section(s) valid", SECTIONS.len())), "{ok}");
+    }
+
+    #[test]
+    fn a_typo_in_any_section_fails_naming_the_key() {
+        for (section, kv) in FULL {
+            let key = kv.split(" =").next().unwrap();
+            let problems = check_text(section, &text(Some(section))).unwrap_err();
+            let typo = format!("{key}_typo");
+            assert!(
+                problems.iter().any(|p| p.starts_with(&format!("[{section}]")) && p.contains(&typo)),
+                "[{section}] {typo}: {problems:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn out_of_range_values_of_other_crates_name_their_key() {
+        for (section, kv, key) in [
+            ("bridge", "rate_hz = 5000.0", "bridge.rate_hz"),
+            ("fake_go1", "loss_rate = 2.0", "fake_go1.loss_rate"),
+            ("gps", "min_quality = 6", "gps.min_quality"),
+            ("imu", "device_port = 3", "imu.device_port"),
+            ("fake_sensors", "imu_rate_hz = 0.0", "fake_sensors.imu_rate_hz"),
+            ("nmpc", "horizon = 0", "nmpc.horizon"),
+            ("inmpc", "qi = [-1.0, 1.0]", "inmpc.qi"),
+            ("lqr", "r = [0.1, 0.0, 0.1, 0.1]", "lqr.r[1]"),
+            ("sim", "delay_steps = 1000", "sim.delay_steps"),
+            ("recorder", "max_file_mb = 0.0", "recorder.max_file_mb"),
+        ] {
+            let problems =
+                check_text(&format!("{section}_range"), &format!("[{section}]\n{kv}\n")).unwrap_err();
+            assert!(problems.iter().any(|p| p.contains(key)), "{key}: {problems:?}");
+        }
+    }
+
+    #[test]
+    fn every_section_is_checked() {
+        let f = ConfigFile::parse(
+            "[ipc]\nprefix = \"a\"\n[controller]\n[path]\n[limits]\n[obqac]\n[recorder]\n[sim]\n\
+             [bridge]\nrobot_addr = \"x:1\"\n[gps]\nantenna_lever_arm_m = [0.1, 0.0, 0.3]\n",
+            "t",
+        )
+        .unwrap();
+        for s in ["ipc", "controller", "path", "limits", "obqac", "recorder", "sim", "bridge", "gps"] {
+            assert!(check_section(&f, s).unwrap().is_ok(), "{s}: {:?}", check_section(&f, s));
+        }
+        assert!(check_section(&f, "imu").is_none());
+        let bad = ConfigFile::parse(
+            "[controller]\nbudget_s = 9.0\n[recorder]\nmax_file_mb = 0.0\n[gps]\nantenna_lever_arm_m = 1\n\
+             [bridge]\nrobot_addr = \"x\"\n",
+            "t",
+        )
+        .unwrap();
+        for (s, key) in [
+            ("controller", "controller.budget_s"),
+            ("recorder", "recorder.max_file_mb"),
+            ("gps", "antenna_lever_arm_m"),
+            ("bridge", "bridge.robot_addr"),
+        ] {
+            let e = check_section(&bad, s).unwrap().unwrap_err();
+            assert!(e.contains(key), "{s}: {e}");
+        }
+    }
+}

@@ -1,0 +1,78 @@
+//! Cost of one OBQAC step (closed form and Clarabel) on realistic inputs (the paper's simulated
+//! experiment with 100 Monte Carlo trials is `cargo bench -p obqac --bench trials`).
+//!
+//! The step inputs are recorded from a closed-loop paper-sim run started 3 m from the lemniscate,
+//! so they cover the saturated approach and steady tracking; each iteration takes the next one.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use obqac_core::config::ConfigFile;
+use obqac_core::control::obqac::SolverChoice;
+use obqac_core::control::{Controller, Obqac, ObqacGains, StepInput};
+use obqac_core::model::{self, Control, State};
+use obqac_core::sim::{Experiment, Scenario};
+use obqac_core::time::FrozenClock;
+
+fn paper_sim() -> Experiment {
+    Experiment::new(Some(Scenario::PaperSim), &ConfigFile::default())
+        .expect("the paper-sim scenario is valid")
+}
+
+fn controller(exp: &Experiment, solver: SolverChoice) -> Obqac {
+    let setup = exp.run_setup();
+    Obqac::new(ObqacGains { solver, ..ObqacGains::default() }, setup.limits, setup.ts).expect("default gains")
+}
+
+/// `(k, q_k, u_{k-1})` along one closed-loop run.
+fn recorded_inputs(exp: &Experiment) -> Vec<(usize, State, Control)> {
+    let mut ctrl = controller(exp, SolverChoice::Clamp);
+    let ts = exp.ts();
+    let p0 = exp.reference.at(0);
+    let mut q = State::new(p0[0] + 2.0, p0[1] + 3.0 * 2.2f64.cos(), p0[2] + 3.0 * 2.2f64.sin(), p0[3]);
+    let mut u_prev = Control::zeros();
+    let mut out = Vec::with_capacity(exp.reference.last_index);
+    for k in 0..exp.reference.last_index {
+        out.push((k, q, u_prev));
+        let u = ctrl
+            .step(&StepInput {
+                q,
+                reference: exp.reference.window(k, 1),
+                u_prev,
+                clock: &FrozenClock,
+                deadline: None,
+            })
+            .u;
+        q = model::step(&q, &u, ts);
+        u_prev = u;
+    }
+    out
+}
+
+fn bench_step(c: &mut Criterion) {
+    let exp = paper_sim();
+    let inputs = recorded_inputs(&exp);
+    let mut group = c.benchmark_group("obqac_step");
+    for (name, solver) in [("closed_form", SolverChoice::Clamp), ("clarabel", SolverChoice::Clarabel)] {
+        let mut ctrl = controller(&exp, solver);
+        let mut i = 0;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let (k, q, u_prev) = inputs[i];
+                i = (i + 1) % inputs.len();
+                let input = StepInput {
+                    q,
+                    reference: exp.reference.window(k, 1),
+                    u_prev,
+                    clock: &FrozenClock,
+                    deadline: None,
+                };
+                black_box(ctrl.step(black_box(&input)))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_step);
+criterion_main!(benches);

@@ -1,8 +1,0 @@
-//! Metrics of closed-loop runs and the convergence-time analysis of the paper.
-
-#![forbid(unsafe_code)]
-
-pub mod metrics;
-pub mod plots;
-pub mod reach;
-pub mod summary;

@@ -1,0 +1,519 @@
+//! One control cycle, without I/O: from the newest inputs, the operator's commands and the clock to
+//! the command, the status and the cycle record. The real-time loop ([`super::runtime`]) wraps it
+//! with iceoryx2 ports and the timer; `obqac replay` re-runs its controller part offline.
+//!
+//! Allocation-free after construction: the controller (closed-form ones), the reference window
+//! (preallocated scratch), the histograms and the state machine touch only owned memory.
+
+use obqac_ipc::{
+    ControllerState, ControllerStatus, CtlCommand, CtlOutcome, CtlReply, CtlRequest, VelocityCommand,
+};
+
+use super::pose::{self, Inputs, Pose};
+use super::prepared::Prepared;
+use super::state_machine::{Actions, StateMachine};
+use super::telemetry::{CycleRecord, Event, Histogram, Shared, flags};
+use obqac_core::control::StepInput;
+use obqac_core::model::{Control, State, planar_distance, state_error, wrap_angle};
+use obqac_core::path::{Anchor, Reference};
+
+/// Commands below this magnitude on every axis count as "at rest" for the end of the path.
+pub const AT_REST: f64 = 1e-3;
+
+/// The rigid transform of `anchor = "start_pose"`: the path's first pose moved onto the robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AnchorTransform {
+    rot: f64,
+    sin: f64,
+    cos: f64,
+    p0: [f64; 2],
+    q0: [f64; 2],
+}
+
+impl AnchorTransform {
+    /// The transform putting `reference.at(0)` onto `q0` with heading `q0.theta`.
+    pub fn new(reference: &Reference, q0: &[f64; 4]) -> Self {
+        let p0 = reference.at(0);
+        let rot = wrap_angle(q0[0] - p0[0]);
+        let (sin, cos) = rot.sin_cos();
+        Self { rot, sin, cos, p0: [p0[1], p0[2]], q0: [q0[1], q0[2]] }
+    }
+
+    /// Applies the transform to one reference pose.
+    pub fn apply(&self, p: &State) -> State {
+        let (dx, dy) = (p[1] - self.p0[0], p[2] - self.p0[1]);
+        State::new(
+            p[0] + self.rot,
+            self.q0[0] + self.cos * dx - self.sin * dy,
+            self.q0[1] + self.sin * dx + self.cos * dy,
+            p[3],
+        )
+    }
+}
+
+/// Fills `out` (preallocated) with the reference window `P_k .. P_{k+preview}`, anchored.
+pub fn anchored_window(
+    reference: &Reference,
+    anchor: Option<&AnchorTransform>,
+    k: usize,
+    preview: usize,
+    out: &mut Vec<State>,
+) {
+    out.clear();
+    for p in reference.window(k, preview) {
+        out.push(match anchor {
+            Some(a) => a.apply(p),
+            None => *p,
+        });
+    }
+}
+
+/// Where to resume on a new path: the reference nearest the robot (by position) within lap `lap`
+/// of the new reference, so that a changed path or speed neither skips nor repeats laps and the
+/// robot does not chase a reference that a kept index would put somewhere else. Ties go to the
+/// earlier index. Allocates nothing; scans one lap's references once, in the resume cycle (a few
+/// microseconds per thousand references).
+pub fn resume_index(
+    reference: &Reference,
+    anchor: Option<&AnchorTransform>,
+    lap: u32,
+    q: &[f64; 4],
+) -> usize {
+    let last = reference.last_index;
+    let start = ((lap as f64 * reference.steps_per_lap).round() as usize).min(last);
+    let end = (((lap + 1) as f64 * reference.steps_per_lap).round() as usize).clamp(start, last);
+    if !(q[1].is_finite() && q[2].is_finite()) {
+        return start;
+    }
+    let mut best = (f64::INFINITY, start);
+    for (i, p) in reference.poses().iter().enumerate().take(end + 1).skip(start) {
+        let p = anchor.map_or(*p, |a| a.apply(p));
+        let d = (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+        if d < best.0 {
+            best = (d, i);
+        }
+    }
+    best.1
+}
+
+/// The newest stamps of the inputs, for the record.
+fn input_seqs(i: &Inputs) -> [u64; 3] {
+    [i.gnss.map_or(0, |s| s.seq), i.imu.map_or(0, |s| s.seq), i.robot.map_or(0, |s| s.seq)]
+}
+
+/// The result of one cycle.
+#[derive(Debug, Clone, Copy)]
+pub struct CycleOutput {
+    /// The command to publish.
+    pub command: VelocityCommand,
+    /// The status to publish.
+    pub status: ControllerStatus,
+    /// The record (its `t_pub_ns` is filled in after publishing).
+    pub record: CycleRecord,
+}
+
+/// Loop state carried from cycle to cycle.
+pub struct Engine {
+    prepared: Box<Prepared>,
+    sm: StateMachine,
+    k: usize,
+    u_prev: Control,
+    anchor_pose: [f64; 4],
+    anchor: Option<AnchorTransform>,
+    /// After a reload changed the path mid-run: the lap to look for the resume index in.
+    remap_lap: Option<u32>,
+    /// Newest inputs.
+    pub inputs: Inputs,
+    pose: Pose,
+    cycle: u64,
+    overruns: u64,
+    missed_cycles: u64,
+    lateness: Histogram,
+    compute: Histogram,
+    last_status: ControllerStatus,
+    pending_flags: u32,
+    stopping: bool,
+    /// Wake-up time of the previous cycle (stall detection).
+    last_wake_ns: Option<u64>,
+    events: [Option<Event>; 8],
+    n_events: usize,
+}
+
+impl Engine {
+    /// An engine in idle with the start-up configuration.
+    pub fn new(prepared: Box<Prepared>) -> Self {
+        let sm = StateMachine::new(prepared.state);
+        Self {
+            prepared,
+            sm,
+            k: 0,
+            u_prev: Control::zeros(),
+            anchor_pose: [f64::NAN; 4],
+            anchor: None,
+            remap_lap: None,
+            inputs: Inputs::default(),
+            pose: Pose {
+                q: [f64::NAN; 4],
+                causes: super::state_machine::INPUT_CAUSES,
+                ages_ns: [u64::MAX; 3],
+            },
+            cycle: 0,
+            overruns: 0,
+            missed_cycles: 0,
+            lateness: Histogram::default(),
+            compute: Histogram::default(),
+            last_status: ControllerStatus::default(),
+            pending_flags: 0,
+            stopping: false,
+            last_wake_ns: None,
+            events: [None; 8],
+            n_events: 0,
+        }
+    }
+
+    /// The configuration in use.
+    pub fn prepared(&self) -> &Prepared {
+        &self.prepared
+    }
+
+    /// The state.
+    pub fn state(&self) -> ControllerState {
+        self.sm.state()
+    }
+
+    /// The last published status.
+    pub fn last_status(&self) -> &ControllerStatus {
+        &self.last_status
+    }
+
+    /// True once shutdown was requested.
+    pub fn stopping(&self) -> bool {
+        self.stopping
+    }
+
+    fn event(&mut self, e: Event) {
+        if let Some(slot) = self.events.get_mut(self.n_events) {
+            *slot = Some(e);
+            self.n_events += 1;
+        }
+    }
+
+    /// Takes the events of this cycle (call after [`Self::end_cycle`]).
+    pub fn drain_events(&mut self, mut f: impl FnMut(Event)) {
+        for slot in self.events.iter_mut().take(self.n_events) {
+            if let Some(e) = slot.take() {
+                f(e);
+            }
+        }
+        self.n_events = 0;
+    }
+
+    /// Switches to a new configuration at a cycle boundary; returns the old one (to be dropped off
+    /// the real-time thread). A changed path while tracking puts the loop into hold; the next
+    /// resume continues from the new path's reference nearest the robot ([`resume_index`]).
+    pub fn swap_prepared(&mut self, new: Box<Prepared>) -> Box<Prepared> {
+        let path_changed = new.cfg.setup.path != self.prepared.cfg.setup.path;
+        if path_changed && self.sm.state() != ControllerState::Idle {
+            let lap = self.prepared.reference.lap(self.k);
+            // a second reload before the resume keeps the lap of the index still in use
+            self.remap_lap.get_or_insert(lap);
+        }
+        let old = std::mem::replace(&mut self.prepared, new);
+        self.sm.set_config(self.prepared.state);
+        self.prepared.controller.reset();
+        let held =
+            path_changed && matches!(self.sm.state(), ControllerState::Tracking | ControllerState::Hold);
+        if held {
+            self.sm.force_hold(ControllerStatus::HOLD_RELOAD);
+        }
+        if let Some(q0) = Some(self.anchor_pose).filter(|q| q[0].is_finite()) {
+            self.anchor = Some(AnchorTransform::new(&self.prepared.reference, &q0));
+        }
+        self.pending_flags |= flags::RELOADED | flags::RESUME;
+        self.event(Event::Reloaded { cycle: self.cycle, generation: self.prepared.generation, held });
+        old
+    }
+
+    /// Starts a cycle: assembles the pose from the newest inputs at wake-up time.
+    pub fn begin_cycle(&mut self, t_wake_ns: u64) {
+        self.pose = pose::assemble(&self.prepared.pose, &self.inputs, t_wake_ns);
+        self.sm.observe_inputs(self.pose.causes, t_wake_ns);
+    }
+
+    fn apply_actions(&mut self, a: Actions) {
+        if a.begin {
+            self.k = 0;
+            self.remap_lap = None;
+            self.anchor_pose = match self.prepared.cfg.setup.path.anchor {
+                Anchor::StartPose => self.pose.q,
+                Anchor::Absolute => [f64::NAN; 4],
+            };
+            self.anchor = (self.prepared.cfg.setup.path.anchor == Anchor::StartPose)
+                .then(|| AnchorTransform::new(&self.prepared.reference, &self.pose.q));
+            self.pending_flags |= flags::BEGIN;
+        }
+        if a.resume
+            && let Some(lap) = self.remap_lap.take()
+        {
+            let p = &*self.prepared;
+            self.k = resume_index(&p.reference, self.anchor.as_ref(), lap, &self.pose.q);
+        }
+        if a.begin || a.resume {
+            self.prepared.controller.reset();
+            self.u_prev = Control::zeros();
+            self.pending_flags |= if a.begin { 0 } else { flags::RESUME };
+        }
+    }
+
+    /// Handles one operator request (between [`Self::begin_cycle`] and [`Self::end_cycle`]).
+    pub fn handle_request(&mut self, req: &CtlRequest, now_ns: u64, shared: &Shared) -> CtlReply {
+        let command = CtlCommand::from_u8(req.command);
+        let before = self.sm.state();
+        let outcome = match command {
+            None => CtlOutcome::UnknownCommand,
+            Some(CtlCommand::Status) => CtlOutcome::Accepted,
+            Some(_) if self.stopping => CtlOutcome::ShuttingDown,
+            Some(cmd) => {
+                let (outcome, actions) = self.sm.command(cmd, now_ns);
+                self.apply_actions(actions);
+                if cmd == CtlCommand::Reload {
+                    shared.reload_requested.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+                outcome
+            }
+        };
+        if command != Some(CtlCommand::Status) {
+            self.event(Event::Ctl { cycle: self.cycle, command, outcome });
+        }
+        self.note_state_change(before);
+        let recorder_errno = shared.recorder_errno.load(std::sync::atomic::Ordering::Relaxed);
+        CtlReply {
+            seq: req.seq,
+            status: self.last_status,
+            config_generation: self.prepared.generation,
+            accepted_generation: Shared::get(&shared.accepted_generation).max(self.prepared.generation),
+            config_digest: self.prepared.source_digest,
+            config_origin: self.prepared.source_origin,
+            recorder: shared.recorder_state.load(std::sync::atomic::Ordering::Relaxed),
+            recorder_errno,
+            _pad2: 0,
+            reloads_processed: Shared::get(&shared.reloads_processed),
+            reload_failures: Shared::get(&shared.reload_failures),
+            telemetry_drops: Shared::get(&shared.telemetry_drops),
+            lateness_p99_ns: self.lateness.percentile(99.0),
+            lateness_max_ns: self.lateness.max(),
+            compute_p99_ns: self.compute.percentile(99.0),
+            compute_max_ns: self.compute.max(),
+            healthy_for_ns: self.sm.healthy_for_ns(now_ns),
+            pid: std::process::id(),
+            outcome: outcome as u8,
+            command: req.command,
+            _pad: 0,
+        }
+    }
+
+    fn note_state_change(&mut self, before: ControllerState) {
+        let to = self.sm.state();
+        if to != before {
+            self.event(Event::State { cycle: self.cycle, from: before, to, causes: self.sm.causes() });
+        }
+    }
+
+    /// Requests shutdown: from now on every command is a hold.
+    pub fn request_stop(&mut self) {
+        if !self.stopping {
+            self.stopping = true;
+            let before = self.sm.state();
+            self.sm.command(CtlCommand::Stop, 0);
+            self.note_state_change(before);
+        }
+    }
+
+    /// How much longer than one period ago the previous cycle woke up, ns (0 for the first cycle):
+    /// covers a stop anywhere in the loop, in its sleep as well as in a cycle.
+    fn stall_ns(&mut self, t_wake_ns: u64) -> u64 {
+        let gap = self.last_wake_ns.map_or(0, |t| t_wake_ns.saturating_sub(t));
+        self.last_wake_ns = Some(t_wake_ns);
+        gap.saturating_sub(self.prepared.period_ns())
+    }
+
+    /// Adds skipped grid slots (counted in the status).
+    pub fn add_missed(&mut self, slots: u64) {
+        if slots > 0 {
+            self.missed_cycles += slots;
+            self.event(Event::Missed { cycle: self.cycle, slots });
+        }
+    }
+
+    /// Finishes the cycle: state update, controller step within the budget, the command.
+    /// `clock` is the monotonic clock (a parameter so that tests can drive time).
+    pub fn end_cycle(&mut self, t_grid_ns: u64, t_wake_ns: u64, clock: impl Fn() -> u64) -> CycleOutput {
+        let before = self.sm.state();
+        let stalled_ns = self.stall_ns(t_wake_ns);
+        if stalled_ns > self.prepared.max_stall_ns {
+            self.sm.stall();
+            self.event(Event::Stall { cycle: self.cycle, stalled_ns });
+        }
+        let actions = self.sm.cycle(t_wake_ns);
+        self.apply_actions(actions);
+        let p = &mut *self.prepared;
+        let lateness_ns = t_wake_ns.saturating_sub(t_grid_ns);
+        let late = lateness_ns > p.max_lateness_ns();
+        let mut rec_flags = std::mem::take(&mut self.pending_flags);
+        if late {
+            rec_flags |= flags::LATE;
+        }
+        if self.stopping {
+            rec_flags |= flags::STOPPING;
+        }
+        let k = self.k;
+        anchored_window(&p.reference, self.anchor.as_ref(), k, p.preview, &mut p.window);
+        let p_k = p.window[0];
+        let p_next = p.window.get(1).copied().unwrap_or(p_k);
+        let q = State::from(self.pose.q);
+
+        let tracking = self.sm.state() == ControllerState::Tracking;
+        let mut compute_ns = 0;
+        let mut u_ctrl = [f64::NAN; 4];
+        let mut slack = [f64::NAN; 4];
+        let mut overrun = false;
+        let mut u = Control::zeros();
+        let mut hold = true;
+        if tracking && !late {
+            let t0 = clock();
+            let out = p.controller.step(&StepInput {
+                q,
+                reference: &p.window,
+                u_prev: self.u_prev,
+                clock: &obqac_ipc::MonoClock,
+                deadline: None,
+            });
+            let extra = p.debug_extra_ns();
+            if extra > 0 {
+                while clock() < t0 + extra {
+                    std::hint::spin_loop();
+                }
+            }
+            compute_ns = clock() - t0;
+            self.compute.add(compute_ns);
+            overrun = compute_ns > p.budget_ns();
+            rec_flags |= flags::STEPPED;
+            if out.fallback {
+                rec_flags |= flags::FALLBACK;
+            }
+            u_ctrl = out.u.into();
+            slack = out.slack.into();
+            self.k += 1;
+            if !overrun && out.u.iter().all(|v| v.is_finite()) {
+                u = out.u;
+                hold = false;
+            }
+        }
+        if overrun {
+            rec_flags |= flags::OVERRUN;
+        }
+        let missed = late || overrun;
+        if missed {
+            self.overruns += 1;
+        }
+        self.sm.deadline(missed);
+        if self.sm.state() != ControllerState::Tracking {
+            hold = true;
+            u = Control::zeros();
+        }
+        let u_prev_used = self.u_prev;
+        self.u_prev = u;
+        if tracking
+            && self.sm.state() == ControllerState::Tracking
+            && self.k > p.reference.last_index
+            && u.iter().all(|v| v.abs() < AT_REST)
+        {
+            self.sm.finish();
+        }
+        self.lateness.add(lateness_ns);
+        let state = self.sm.state();
+        let mut causes = self.sm.causes();
+        if missed {
+            causes |= ControllerStatus::HOLD_DEADLINE;
+        }
+        if self.stopping {
+            causes |= ControllerStatus::HOLD_SHUTDOWN;
+        }
+        if hold {
+            rec_flags |= flags::HOLD;
+        }
+        let t_done = clock();
+        let valid_for = p.valid_for_ns();
+        let command = if hold {
+            VelocityCommand::hold(self.cycle, t_done, valid_for, state)
+        } else {
+            VelocityCommand {
+                seq: self.cycle,
+                t_computed_ns: t_done,
+                valid_until_ns: t_done + valid_for,
+                u: u.into(),
+                body_height_m: p_next[3],
+                hold: 0,
+                state: state as u8,
+                _pad: [0; 6],
+            }
+        };
+        let shown_ref: [f64; 4] = if self.anchor.is_none() && p.cfg.setup.path.anchor == Anchor::StartPose {
+            [f64::NAN; 4]
+        } else {
+            p_k.into()
+        };
+        let e = state_error(&p_k, &q);
+        let status = ControllerStatus {
+            t_ns: t_wake_ns,
+            cycle: self.cycle,
+            pose: self.pose.q,
+            reference: shown_ref,
+            u: u.into(),
+            pos_err_m: planar_distance(&p_k, &q),
+            heading_err_rad: e[0],
+            compute_ns,
+            lateness_ns,
+            overruns: self.overruns,
+            missed_cycles: self.missed_cycles,
+            input_age_ns: self.pose.ages_ns,
+            hold_causes: causes,
+            lap: p.reference.lap(k),
+            ref_index: k as u64,
+            state: state as u8,
+            _pad: [0; 7],
+        };
+        let record = CycleRecord {
+            cycle: self.cycle,
+            t_grid_ns,
+            t_wake_ns,
+            t_pub_ns: 0,
+            lateness_ns,
+            compute_ns,
+            state: state as u8,
+            hold_causes: causes,
+            flags: rec_flags,
+            generation: p.generation,
+            ref_index: k as u64,
+            pose: self.pose.q,
+            anchor: self.anchor_pose,
+            reference: shown_ref,
+            reference_next: p_next.into(),
+            u_prev: u_prev_used.into(),
+            u_ctrl,
+            u: u.into(),
+            slack,
+            input_age_ns: self.pose.ages_ns,
+            input_seq: input_seqs(&self.inputs),
+            overruns: self.overruns,
+            missed_cycles: self.missed_cycles,
+        };
+        self.last_status = status;
+        if missed {
+            self.event(Event::Deadline { cycle: self.cycle, compute_ns, lateness_ns });
+        }
+        self.note_state_change(before);
+        self.cycle += 1;
+        CycleOutput { command, status, record }
+    }
+}

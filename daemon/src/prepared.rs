@@ -1,0 +1,303 @@
+//! Everything the loop needs from the configuration, validated and built off the real-time thread:
+//! the daemon's sections, the controller, the reference and the scratch buffers. Built once at
+//! start-up and again on every reload, then handed to the loop whole.
+
+use obqac_ipc::config::{ConfigError, ConfigFile, IpcConfig, check_range};
+
+use super::pose::PoseConfig;
+use super::recorder::RecorderConfig;
+use super::state_machine::StateConfig;
+use obqac_core::control::{BuildError, Controller, ControllerSpec};
+use obqac_core::model::State;
+use obqac_core::path::{PathError, Reference};
+use obqac_core::setup::{ControlSetup, ControllerConfig, ControllerKind};
+
+/// A configuration the daemon cannot run with.
+#[derive(Debug, thiserror::Error)]
+pub enum PrepareError {
+    /// A section is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The controller cannot be built.
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    /// The path cannot be built.
+    #[error(transparent)]
+    Path(#[from] PathError),
+}
+
+/// The daemon's validated sections.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DaemonConfig {
+    /// `[ipc]`.
+    pub ipc: IpcConfig,
+    /// `[controller]`, `[path]`, `[limits]`, `[obqac]`.
+    pub setup: ControlSetup,
+    /// `[recorder]`.
+    pub recorder: RecorderConfig,
+    /// `[gps] antenna_lever_arm_m` (forward, left, up), m.
+    pub lever_arm_flu: [f64; 3],
+}
+
+/// Reads `[gps] antenna_lever_arm_m` (owned by the GPS driver's section) without its other keys.
+pub fn lever_arm(file: &ConfigFile) -> Result<[f64; 3], ConfigError> {
+    const KEY: &str = "gps.antenna_lever_arm_m";
+    let Some(v) = file.get("gps", "antenna_lever_arm_m") else { return Ok([0.0; 3]) };
+    let bad = || ConfigError::invalid(KEY, v, "must be [forward, left, up] in metres, each within +-10");
+    let arr = v.as_array().ok_or_else(bad)?;
+    if arr.len() != 3 {
+        return Err(bad());
+    }
+    let mut out = [0.0; 3];
+    for (o, x) in out.iter_mut().zip(arr) {
+        *o = x.as_float().or_else(|| x.as_integer().map(|i| i as f64)).ok_or_else(bad)?;
+        check_range(KEY, *o, -10.0, 10.0)?;
+    }
+    Ok(out)
+}
+
+impl DaemonConfig {
+    /// Reads and validates every section the daemon uses.
+    pub fn from_file(file: &ConfigFile) -> Result<Self, ConfigError> {
+        Ok(Self {
+            ipc: file.section("ipc")?,
+            setup: ControlSetup::from_file(file)?,
+            recorder: file.section("recorder")?,
+            lever_arm_flu: lever_arm(file)?,
+        })
+    }
+
+    /// `[controller]`.
+    pub fn controller(&self) -> &ControllerConfig {
+        &self.setup.controller
+    }
+
+    /// Keys that differ between `self` (running) and `new` but only take effect after a restart.
+    pub fn restart_only_changes(&self, new: &DaemonConfig) -> Vec<&'static str> {
+        let (a, b) = (self.controller(), new.controller());
+        let mut keys = Vec::new();
+        if self.ipc != new.ipc {
+            keys.push("ipc.prefix");
+        }
+        if a.period_s != b.period_s {
+            keys.push("controller.period_s");
+        }
+        if a.core != b.core {
+            keys.push("controller.core");
+        }
+        if a.priority != b.priority {
+            keys.push("controller.priority");
+        }
+        if self.recorder.dir != new.recorder.dir {
+            keys.push("recorder.dir");
+        }
+        if self.recorder.enabled != new.recorder.enabled {
+            keys.push("recorder.enabled");
+        }
+        if self.recorder.max_file_mb != new.recorder.max_file_mb {
+            keys.push("recorder.max_file_mb");
+        }
+        if self.recorder.csv != new.recorder.csv {
+            keys.push("recorder.csv");
+        }
+        keys
+    }
+
+    /// Overwrites the restart-only keys of `file` with the running values (so that a reload
+    /// applies everything else and the running loop keeps its period, core, prefix, recorder).
+    pub fn pin_restart_only(&self, file: &mut ConfigFile) {
+        let c = self.controller();
+        file.set("ipc", "prefix", self.ipc.prefix.clone());
+        file.set("controller", "period_s", c.period_s);
+        match c.core {
+            Some(core) => file.set("controller", "core", core as i64),
+            None => {
+                if file.get("controller", "core").is_some() {
+                    file.remove("controller", "core");
+                }
+            }
+        }
+        file.set("controller", "priority", c.priority as i64);
+        let r = &self.recorder;
+        file.set("recorder", "dir", r.dir.display().to_string());
+        file.set("recorder", "enabled", r.enabled);
+        file.set("recorder", "max_file_mb", r.max_file_mb);
+        file.set("recorder", "csv", r.csv);
+    }
+}
+
+/// A configuration ready for the loop.
+pub struct Prepared {
+    /// The validated sections.
+    pub cfg: DaemonConfig,
+    /// The controller's description.
+    pub spec: ControllerSpec,
+    /// A fresh controller.
+    pub controller: Box<dyn Controller>,
+    /// The reference trajectory (unanchored).
+    pub reference: Reference,
+    /// Preview the controller needs.
+    pub preview: usize,
+    /// Scratch space for the anchored reference window (capacity `preview + 1`).
+    pub window: Vec<State>,
+    /// The effective configuration as TOML (recorded for replay).
+    pub toml: String,
+    /// Generation (1 at start-up, +1 per applied reload), set by the reload thread.
+    pub generation: u64,
+    /// Digest of the file this configuration was read from ([`ConfigFile::digest`]).
+    pub source_digest: u64,
+    /// Path of that file, as `CtlReply::config_origin` carries it.
+    pub source_origin: [[u8; 32]; 4],
+    /// A gap between cycles longer than this latches a stall hold, ns.
+    pub max_stall_ns: u64,
+    /// Loop settings derived from the sections.
+    pub pose: PoseConfig,
+    /// State-machine settings.
+    pub state: StateConfig,
+}
+
+fn ns(s: f64) -> u64 {
+    (s * 1e9).round() as u64
+}
+
+impl Prepared {
+    /// Validates `file` completely and builds the controller and the reference.
+    /// `kind` overrides `[controller] kind` (replay with another controller).
+    pub fn from_file(file: &ConfigFile, kind: Option<ControllerKind>) -> Result<Self, PrepareError> {
+        let cfg = DaemonConfig::from_file(file)?;
+        let c = cfg.controller();
+        let kind = kind.unwrap_or(c.kind);
+        let spec = ControllerSpec::from_config(kind, file, None)?;
+        let controller = spec.build(cfg.setup.limits.limits(), c.period_s)?;
+        let preview = controller.preview();
+        let reference = cfg.setup.path.reference(c.period_s, preview + 1)?;
+        let pose = PoseConfig::new(c, cfg.lever_arm_flu);
+        let state = StateConfig {
+            healthy_before_resume_ns: ns(c.healthy_before_resume_s),
+            auto_resume: c.auto_resume,
+            overrun_burst: c.overrun_burst,
+        };
+        Ok(Self {
+            spec,
+            controller,
+            reference,
+            preview,
+            window: Vec::with_capacity(preview + 1),
+            toml: file.to_toml(),
+            generation: 1,
+            source_digest: file.digest(),
+            source_origin: obqac_ipc::origin_bytes(&file.origin),
+            max_stall_ns: ns(c.max_stall()),
+            pose,
+            state,
+            cfg,
+        })
+    }
+
+    /// Period, ns.
+    pub fn period_ns(&self) -> u64 {
+        ns(self.cfg.controller().period_s)
+    }
+
+    /// Compute budget, ns.
+    pub fn budget_ns(&self) -> u64 {
+        ns(self.cfg.controller().budget())
+    }
+
+    /// Lateness limit, ns.
+    pub fn max_lateness_ns(&self) -> u64 {
+        ns(self.cfg.controller().max_lateness_s)
+    }
+
+    /// Command validity, ns.
+    pub fn valid_for_ns(&self) -> u64 {
+        ns(self.cfg.controller().command_valid_for())
+    }
+
+    /// Injected extra compute, ns.
+    pub fn debug_extra_ns(&self) -> u64 {
+        ns(self.cfg.controller().debug_extra_compute_s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(text: &str) -> ConfigFile {
+        ConfigFile::parse(text, "t.toml").unwrap()
+    }
+
+    #[test]
+    fn defaults_build_and_derive_the_budget() {
+        let p = Prepared::from_file(&file(""), None).unwrap();
+        assert_eq!(p.period_ns(), 50_000_000);
+        assert_eq!(p.budget_ns(), 25_000_000);
+        assert_eq!(p.valid_for_ns(), 100_000_000);
+        assert_eq!(p.window.capacity(), p.preview + 1);
+        assert!(p.reference.poses().len() > p.reference.last_index + p.preview);
+        assert_eq!(p.cfg.lever_arm_flu, [0.0; 3]);
+    }
+
+    #[test]
+    fn every_controller_key_is_validated_with_its_name() {
+        let cases = [
+            ("priority = 100", "controller.priority"),
+            ("budget_s = 0.06", "controller.budget_s"),
+            ("max_lateness_s = -1.0", "controller.max_lateness_s"),
+            ("overrun_burst = 0", "controller.overrun_burst"),
+            ("gnss_max_age_s = 0.0", "controller.gnss_max_age_s"),
+            ("imu_max_age_s = inf", "controller.imu_max_age_s"),
+            ("robot_max_age_s = -0.1", "controller.robot_max_age_s"),
+            ("min_gnss_quality = 6", "controller.min_gnss_quality"),
+            ("healthy_before_resume_s = 100.0", "controller.healthy_before_resume_s"),
+            ("command_valid_for_s = 0.0", "controller.command_valid_for_s"),
+            ("debug_extra_compute_s = -0.01", "controller.debug_extra_compute_s"),
+            ("z_constant_m = 2.0", "controller.z_constant_m"),
+            ("pose_source = \"gps\"", "pose_source"),
+            ("z_source = \"sonar\"", "z_source"),
+            ("bogus = 1", "bogus"),
+        ];
+        for (line, key) in cases {
+            let e = Prepared::from_file(&file(&format!("[controller]\n{line}\n")), None).err().unwrap();
+            assert!(e.to_string().contains(key), "{line}: {e}");
+        }
+    }
+
+    #[test]
+    fn lever_arm_comes_from_the_gps_section() {
+        let f = file("[gps]\nantenna_lever_arm_m = [0.2, 0, 0.35]\nother_driver_key = 1\n");
+        assert_eq!(lever_arm(&f).unwrap(), [0.2, 0.0, 0.35]);
+        for bad in ["[1.0, 2.0]", "[1.0, 2.0, 30.0]", "\"x\"", "[1.0, \"a\", 2.0]"] {
+            let f = file(&format!("[gps]\nantenna_lever_arm_m = {bad}\n"));
+            assert!(lever_arm(&f).unwrap_err().to_string().starts_with("gps.antenna_lever_arm_m"), "{bad}");
+        }
+    }
+
+    #[test]
+    fn restart_only_keys_are_named_and_pinned() {
+        let old = DaemonConfig::from_file(&file("")).unwrap();
+        let mut f = file(
+            "[controller]\ncore = 1\npriority = 10\nperiod_s = 0.1\nbudget_s = 0.02\n[ipc]\nprefix = \"other\"\n\
+             [recorder]\ncsv = true\n",
+        );
+        let new = DaemonConfig::from_file(&f).unwrap();
+        assert_eq!(
+            old.restart_only_changes(&new),
+            ["ipc.prefix", "controller.period_s", "controller.core", "controller.priority", "recorder.csv"]
+        );
+        old.pin_restart_only(&mut f);
+        let pinned = DaemonConfig::from_file(&f).unwrap();
+        assert!(old.restart_only_changes(&pinned).is_empty());
+        // the reloadable key survives
+        assert_eq!(pinned.controller().budget_s, Some(0.02));
+    }
+
+    #[test]
+    fn effective_toml_round_trips() {
+        let p = Prepared::from_file(&file("[obqac]\nk = 0.95\n[path]\nkind = \"circle\"\n"), None).unwrap();
+        let again = Prepared::from_file(&ConfigFile::parse(&p.toml, "rec").unwrap(), None).unwrap();
+        assert_eq!(again.cfg, p.cfg);
+        assert_eq!(again.reference, p.reference);
+    }
+}

@@ -1,0 +1,555 @@
+//! The recorder: every cycle record (and every event) of the loop into MCAP files with JSON
+//! schemas (viewable in Foxglove), optionally CSV beside them, with size-based rotation. Each file
+//! starts with the effective configuration as a `config` metadata record, so a file on its own
+//! can be reported and replayed. Runs on the non-RT thread only.
+
+use obqac_ipc::config::schema::{Allowed, Apply, Keys, key};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use obqac_ipc::config::{ConfigError, Validate};
+use serde::{Deserialize, Serialize};
+
+use super::telemetry::CycleRecord;
+
+/// The smallest `recorder.max_file_mb`.
+pub const MIN_FILE_MB: f64 = 1.0;
+
+/// `[recorder]`: where and how the daemon records its cycles. All keys are restart-only.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecorderConfig {
+    /// Directory of the recordings (created when missing).
+    pub dir: PathBuf,
+    /// Record at all.
+    pub enabled: bool,
+    /// A file is closed and the next one begun beyond this size, MiB.
+    pub max_file_mb: f64,
+    /// Also write a CSV file of the cycle records beside each MCAP file.
+    pub csv: bool,
+}
+
+impl Default for RecorderConfig {
+    fn default() -> Self {
+        Self { dir: PathBuf::from("/var/lib/obqac/runs"), enabled: true, max_file_mb: 256.0, csv: false }
+    }
+}
+
+impl Validate for RecorderConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        // A file holds the configuration and ~1 kB per cycle: below 1 MiB it would rotate every
+        // few seconds (every cycle for a tiny value), flooding the directory.
+        RECORDER_KEYS.number("max_file_mb", self.max_file_mb)?;
+        if self.dir.as_os_str().is_empty() {
+            return Err(ConfigError::invalid("recorder.dir", "\"\"", "must be a directory path"));
+        }
+        Ok(())
+    }
+}
+
+/// A recording problem.
+#[derive(Debug, thiserror::Error)]
+pub enum RecorderError {
+    /// File system.
+    #[error("{path}: {source}")]
+    Io {
+        /// File or directory.
+        path: PathBuf,
+        /// OS error.
+        source: std::io::Error,
+    },
+    /// MCAP encoding or decoding.
+    #[error("{path}: MCAP: {reason}")]
+    Mcap {
+        /// File.
+        path: PathBuf,
+        /// The library's message.
+        reason: String,
+    },
+    /// A message is not the JSON the recorder writes.
+    #[error("{path}: bad record: {reason}")]
+    Json {
+        /// File.
+        path: PathBuf,
+        /// The parser's message.
+        reason: String,
+    },
+}
+
+impl RecorderError {
+    /// The OS error number behind the error, when there is one (full disk, read-only directory).
+    pub fn os_error(&self) -> Option<i32> {
+        match self {
+            Self::Io { source, .. } => source.raw_os_error(),
+            Self::Mcap { .. } | Self::Json { .. } => None,
+        }
+    }
+}
+
+/// Topic of the cycle records.
+pub const CYCLE_TOPIC: &str = "/obqac/cycle";
+/// Topic of the events.
+pub const EVENT_TOPIC: &str = "/obqac/event";
+/// Name of the metadata record holding the configuration.
+pub const CONFIG_METADATA: &str = "config";
+
+const VEC4: &str = r#"{"type":"array","items":{"type":["number","null"]},"minItems":4,"maxItems":4}"#;
+
+fn cycle_schema() -> String {
+    let ints = [
+        "cycle",
+        "t_grid_ns",
+        "t_wake_ns",
+        "t_pub_ns",
+        "lateness_ns",
+        "compute_ns",
+        "state",
+        "hold_causes",
+        "flags",
+        "generation",
+        "ref_index",
+        "overruns",
+        "missed_cycles",
+    ];
+    let vecs = ["pose", "anchor", "reference", "reference_next", "u_prev", "u_ctrl", "u", "slack"];
+    let mut props: Vec<String> = ints.iter().map(|k| format!(r#""{k}":{{"type":"integer"}}"#)).collect();
+    props.extend(vecs.iter().map(|k| format!(r#""{k}":{VEC4}"#)));
+    for k in ["input_age_ns", "input_seq"] {
+        props.push(format!(r#""{k}":{{"type":"array","items":{{"type":"integer"}}}}"#));
+    }
+    format!(r#"{{"title":"obqac.CycleRecord","type":"object","properties":{{{}}}}}"#, props.join(","))
+}
+
+const EVENT_SCHEMA: &str = r#"{"title":"obqac.Event","type":"object","properties":{"cycle":{"type":"integer"},"kind":{"type":"string"},"text":{"type":"string"}}}"#;
+
+/// One event as recorded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EventRecord {
+    /// Cycle.
+    pub cycle: u64,
+    /// Kind (`state`, `ctl`, `deadline`, `missed`, `reload`, ...).
+    pub kind: String,
+    /// Human-readable description.
+    pub text: String,
+}
+
+struct OpenFile {
+    path: PathBuf,
+    mcap: mcap::Writer<BufWriter<File>>,
+    csv: Option<BufWriter<File>>,
+    cycle_channel: u16,
+    event_channel: u16,
+    bytes: u64,
+    sequence: u32,
+}
+
+/// Writes recordings; rotates by size.
+pub struct Recorder {
+    cfg: RecorderConfig,
+    stem: String,
+    index: u32,
+    file: Option<OpenFile>,
+    config: (u64, String),
+    files: Vec<PathBuf>,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RecorderError + '_ {
+    move |source| RecorderError::Io { path: path.to_path_buf(), source }
+}
+
+fn mcap_err(path: &Path) -> impl FnOnce(mcap::McapError) -> RecorderError + '_ {
+    move |e| match e {
+        // keep the OS error (a full disk, a read-only directory) so that it can be reported
+        mcap::McapError::Io(source) => RecorderError::Io { path: path.to_path_buf(), source },
+        e => RecorderError::Mcap { path: path.to_path_buf(), reason: e.to_string() },
+    }
+}
+
+const CSV_HEADER: &str = "cycle,t_grid_ns,t_wake_ns,t_pub_ns,lateness_ns,compute_ns,state,hold_causes,flags,\
+generation,ref_index,theta,x,y,z,ref_theta,ref_x,ref_y,ref_z,u_omega,u_vx,u_vy,u_vz,\
+gnss_age_ns,imu_age_ns,robot_age_ns,overruns,missed_cycles\n";
+
+impl Recorder {
+    /// Starts a recording in `cfg.dir` named after the current time and `tag`.
+    pub fn create(
+        cfg: &RecorderConfig,
+        tag: &str,
+        generation: u64,
+        config_toml: &str,
+    ) -> Result<Self, RecorderError> {
+        std::fs::create_dir_all(&cfg.dir).map_err(io_err(&cfg.dir))?;
+        let secs =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+        let mut r = Self {
+            cfg: cfg.clone(),
+            stem: format!("{tag}-{}-{}", civil_time(secs), std::process::id()),
+            index: 0,
+            file: None,
+            config: (generation, config_toml.to_string()),
+            files: Vec::new(),
+        };
+        r.open_next()?;
+        Ok(r)
+    }
+
+    /// Files written so far (the last one is open).
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
+    }
+
+    fn open_next(&mut self) -> Result<(), RecorderError> {
+        self.close()?;
+        let path = self.cfg.dir.join(format!("{}-{:03}.mcap", self.stem, self.index));
+        self.index += 1;
+        let f = File::create(&path).map_err(io_err(&path))?;
+        let mut mcap = mcap::WriteOptions::new()
+            .compression(None)
+            .use_chunks(false)
+            .profile("")
+            .create(BufWriter::new(f))
+            .map_err(mcap_err(&path))?;
+        let cycle_schema = mcap
+            .add_schema("obqac.CycleRecord", "jsonschema", cycle_schema().as_bytes())
+            .map_err(mcap_err(&path))?;
+        let event_schema =
+            mcap.add_schema("obqac.Event", "jsonschema", EVENT_SCHEMA.as_bytes()).map_err(mcap_err(&path))?;
+        let none = BTreeMap::new();
+        let cycle_channel =
+            mcap.add_channel(cycle_schema, CYCLE_TOPIC, "json", &none).map_err(mcap_err(&path))?;
+        let event_channel =
+            mcap.add_channel(event_schema, EVENT_TOPIC, "json", &none).map_err(mcap_err(&path))?;
+        let csv = if self.cfg.csv {
+            let csv_path = path.with_extension("csv");
+            let mut w = BufWriter::new(File::create(&csv_path).map_err(io_err(&csv_path))?);
+            w.write_all(CSV_HEADER.as_bytes()).map_err(io_err(&csv_path))?;
+            Some(w)
+        } else {
+            None
+        };
+        self.files.push(path.clone());
+        self.file = Some(OpenFile { path, mcap, csv, cycle_channel, event_channel, bytes: 0, sequence: 0 });
+        let (generation, toml) = self.config.clone();
+        self.write_config(generation, &toml)
+    }
+
+    fn write_config(&mut self, generation: u64, toml: &str) -> Result<(), RecorderError> {
+        let Some(f) = self.file.as_mut() else { return Ok(()) };
+        let metadata = BTreeMap::from([
+            ("generation".to_string(), generation.to_string()),
+            ("toml".to_string(), toml.to_string()),
+        ]);
+        f.mcap
+            .write_metadata(&mcap::records::Metadata { name: CONFIG_METADATA.into(), metadata })
+            .map_err(mcap_err(&f.path))?;
+        f.bytes += toml.len() as u64 + 64;
+        Ok(())
+    }
+
+    /// Records a new configuration generation (after a reload).
+    pub fn config(&mut self, generation: u64, toml: &str) -> Result<(), RecorderError> {
+        self.config = (generation, toml.to_string());
+        self.write_config(generation, toml)
+    }
+
+    fn message(&mut self, cycle_topic: bool, log_time: u64, data: &[u8]) -> Result<(), RecorderError> {
+        let max = (self.cfg.max_file_mb * 1024.0 * 1024.0) as u64;
+        if self.file.as_ref().is_some_and(|f| f.bytes >= max) {
+            self.open_next()?;
+        }
+        let Some(f) = self.file.as_mut() else { return Ok(()) };
+        let header = mcap::records::MessageHeader {
+            channel_id: if cycle_topic { f.cycle_channel } else { f.event_channel },
+            sequence: f.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        f.sequence = f.sequence.wrapping_add(1);
+        f.mcap.write_to_known_channel(&header, data).map_err(mcap_err(&f.path))?;
+        f.bytes += data.len() as u64 + 31;
+        Ok(())
+    }
+
+    /// Records one cycle.
+    pub fn cycle(&mut self, r: &CycleRecord) -> Result<(), RecorderError> {
+        let json = serde_json::to_vec(r).expect("a CycleRecord always serialises");
+        self.message(true, r.t_wake_ns, &json)?;
+        if let Some(f) = self.file.as_mut()
+            && let Some(csv) = f.csv.as_mut()
+        {
+            let v = |a: &[f64; 4]| a.map(|x| x.to_string()).join(",");
+            let line = format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                r.cycle,
+                r.t_grid_ns,
+                r.t_wake_ns,
+                r.t_pub_ns,
+                r.lateness_ns,
+                r.compute_ns,
+                r.state,
+                r.hold_causes,
+                r.flags,
+                r.generation,
+                r.ref_index,
+                v(&r.pose),
+                v(&r.reference),
+                v(&r.u),
+                r.input_age_ns[0],
+                r.input_age_ns[1],
+                r.input_age_ns[2],
+                r.overruns,
+                r.missed_cycles,
+            );
+            csv.write_all(line.as_bytes()).map_err(io_err(&f.path))?;
+        }
+        Ok(())
+    }
+
+    /// Records one event.
+    pub fn event(&mut self, t_ns: u64, e: &EventRecord) -> Result<(), RecorderError> {
+        let json = serde_json::to_vec(e).expect("an EventRecord always serialises");
+        self.message(false, t_ns, &json)
+    }
+
+    /// Flushes buffered data to the file (the summary is written by [`Self::close`]).
+    pub fn flush(&mut self) -> Result<(), RecorderError> {
+        if let Some(f) = self.file.as_mut() {
+            f.mcap.flush().map_err(mcap_err(&f.path))?;
+            if let Some(csv) = f.csv.as_mut() {
+                csv.flush().map_err(io_err(&f.path))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Finishes the open file (summary, footer).
+    pub fn close(&mut self) -> Result<(), RecorderError> {
+        if let Some(mut f) = self.file.take() {
+            f.mcap.finish().map_err(mcap_err(&f.path))?;
+            if let Some(mut csv) = f.csv.take() {
+                csv.flush().map_err(io_err(&f.path))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        let _ = self.close();
+    }
+}
+
+/// `YYYYmmdd-HHMMSS` (UTC) of Unix seconds.
+fn civil_time(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    // Howard Hinnant's civil_from_days.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// A recording read back.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// Configurations by generation, in file order.
+    pub configs: Vec<(u64, String)>,
+    /// Cycle records in file order.
+    pub cycles: Vec<CycleRecord>,
+    /// Events in file order.
+    pub events: Vec<EventRecord>,
+    /// The file ended early (the daemon was killed): everything up to the cut was read.
+    pub truncated: bool,
+}
+
+impl Recording {
+    /// The configuration of `generation` (the last one recorded with that number).
+    pub fn config(&self, generation: u64) -> Option<&str> {
+        self.configs.iter().rev().find(|(g, _)| *g == generation).map(|(_, t)| t.as_str())
+    }
+}
+
+/// Reads a recording (also one cut short by a crash).
+pub fn read(path: &Path) -> Result<Recording, RecorderError> {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    let reader =
+        mcap::read::LinearReader::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(mcap_err(path))?;
+    let mut out = Recording::default();
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    for record in reader {
+        let record = match record {
+            Ok(r) => r,
+            Err(_) => {
+                out.truncated = true;
+                break;
+            }
+        };
+        let json = |data: &[u8]| RecorderError::Json {
+            path: path.to_path_buf(),
+            reason: String::from_utf8_lossy(data).into(),
+        };
+        match record {
+            mcap::records::Record::Channel(c) => {
+                topics.insert(c.id, c.topic.clone());
+            }
+            mcap::records::Record::Metadata(m) if m.name == CONFIG_METADATA => {
+                let generation = m.metadata.get("generation").and_then(|g| g.parse().ok()).unwrap_or(0);
+                out.configs.push((generation, m.metadata.get("toml").cloned().unwrap_or_default()));
+            }
+            mcap::records::Record::Message { header, data } => match topics
+                .get(&header.channel_id)
+                .map(String::as_str)
+            {
+                Some(CYCLE_TOPIC) => out.cycles.push(serde_json::from_slice(&data).map_err(|_| json(&data))?),
+                Some(EVENT_TOPIC) => out.events.push(serde_json::from_slice(&data).map_err(|_| json(&data))?),
+                _ => {}
+            },
+            _ => {}
+        }
+    }
+    Ok(out)
+}
+
+/// The declared keys of `[recorder]`.
+pub const RECORDER_KEYS: Keys = Keys {
+    section: "recorder",
+    keys: &[
+        key(
+            "dir",
+            Some("\"/var/lib/obqac/runs\""),
+            Allowed::Rule("a non-empty path"),
+            Apply::Restart,
+            "Where and how obqac-controller records its cycles (MCAP)",
+        ),
+        key("enabled", Some("true"), Allowed::Bool, Apply::Restart, "Record at all"),
+        key(
+            "max_file_mb",
+            Some("256.0"),
+            Allowed::closed(MIN_FILE_MB, 1e6),
+            Apply::Restart,
+            "A file is closed and the next one begun beyond this size, MiB",
+        ),
+        key(
+            "csv",
+            Some("false"),
+            Allowed::Bool,
+            Apply::Restart,
+            "Also write a CSV file of the cycle records beside each MCAP file",
+        ),
+    ],
+};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("obqac_rec_{name}_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    fn record(cycle: u64) -> CycleRecord {
+        CycleRecord {
+            cycle,
+            t_wake_ns: 1_000 + cycle,
+            pose: [0.1 * cycle as f64, 1.0 / 3.0, f64::NAN, 0.29],
+            u: [1e-17, -0.25, 0.0, 0.0],
+            input_age_ns: [u64::MAX, 5, 6],
+            ..CycleRecord::default()
+        }
+    }
+
+    #[test]
+    fn write_read_round_trip_with_config_and_events() {
+        let dir = tmp("rt");
+        let cfg = RecorderConfig { dir: dir.clone(), csv: true, ..RecorderConfig::default() };
+        let mut r = Recorder::create(&cfg, "run", 1, "[controller]\nperiod_s = 0.05\n").unwrap();
+        for c in 0..50 {
+            r.cycle(&record(c)).unwrap();
+        }
+        r.event(5, &EventRecord { cycle: 3, kind: "state".into(), text: "idle -> tracking".into() }).unwrap();
+        r.config(2, "[obqac]\nk = 0.9\n").unwrap();
+        r.cycle(&record(50)).unwrap();
+        r.close().unwrap();
+        let files = r.files().to_vec();
+        assert_eq!(files.len(), 1);
+        let back = read(&files[0]).unwrap();
+        assert!(!back.truncated);
+        assert_eq!(back.cycles.len(), 51);
+        for (i, c) in back.cycles.iter().enumerate() {
+            let want = record(i as u64);
+            assert_eq!(c.cycle, want.cycle);
+            assert_eq!(c.input_age_ns, want.input_age_ns);
+            for j in 0..4 {
+                assert_eq!(c.pose[j].to_bits(), want.pose[j].to_bits());
+                assert_eq!(c.u[j].to_bits(), want.u[j].to_bits());
+            }
+        }
+        assert_eq!(back.events[0].text, "idle -> tracking");
+        assert_eq!(back.config(1), Some("[controller]\nperiod_s = 0.05\n"));
+        assert_eq!(back.config(2), Some("[obqac]\nk = 0.9\n"));
+        let csv = std::fs::read_to_string(files[0].with_extension("csv")).unwrap();
+        assert_eq!(csv.lines().count(), 52);
+        let header_cols = csv.lines().next().unwrap().split(',').count();
+        assert!(csv.lines().all(|l| l.split(',').count() == header_cols), "{csv}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn rotation_by_size_repeats_the_config() {
+        let dir = tmp("rot");
+        let cfg = RecorderConfig { dir: dir.clone(), max_file_mb: 0.05, ..RecorderConfig::default() };
+        let mut r = Recorder::create(&cfg, "run", 3, "cfg").unwrap();
+        for c in 0..400 {
+            r.cycle(&record(c)).unwrap();
+        }
+        r.close().unwrap();
+        let files = r.files().to_vec();
+        assert!(files.len() >= 3, "{files:?}");
+        let mut total = 0;
+        for f in &files {
+            assert!(std::fs::metadata(f).unwrap().len() < 80 * 1024, "{f:?} too big");
+            let rec = read(f).unwrap();
+            assert_eq!(rec.config(3), Some("cfg"));
+            total += rec.cycles.len();
+        }
+        assert_eq!(total, 400);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_file_cut_short_is_read_up_to_the_cut() {
+        let dir = tmp("cut");
+        let cfg = RecorderConfig { dir: dir.clone(), ..RecorderConfig::default() };
+        let mut r = Recorder::create(&cfg, "run", 1, "cfg").unwrap();
+        for c in 0..20 {
+            r.cycle(&record(c)).unwrap();
+        }
+        r.flush().unwrap();
+        let path = r.files()[0].clone();
+        std::mem::forget(r);
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
+        let back = read(&path).unwrap();
+        assert!(back.truncated);
+        assert_eq!(back.cycles.len(), 19);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn civil_time_of_known_instants() {
+        assert_eq!(civil_time(0), "19700101-000000");
+        assert_eq!(civil_time(1_700_000_000), "20231114-221320");
+    }
+}
