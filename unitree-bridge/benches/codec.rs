@@ -6,7 +6,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use obqac_ipc::VelocityCommand;
 use obqac_unitree::bridge::{BridgeConfig, CmdBuilder, decide};
-use obqac_unitree::codec::{HIGH_CMD_LEN, HighCmd, HighState, WireCrc};
+use obqac_unitree::codec::{HIGH_CMD_LEN, Header, HighCmd, HighState, WireCrc};
 
 fn codec(c: &mut Criterion) {
     let cmd = HighCmd { mode: 2, gait_type: 1, velocity: [0.2, 0.0], yaw_speed: 0.1, ..HighCmd::sdk_init() };
@@ -18,7 +18,8 @@ fn codec(c: &mut Criterion) {
         b.iter(|| black_box(&cmd).encode_into(&mut buf, WireCrc::Encrypted));
     });
 
-    let mut state = HighState { level_flag: 0xEE, mode: 2, body_height: 0.28, ..HighState::default() };
+    let mut state =
+        HighState { header: Header::high_level(), mode: 2, body_height: 0.28, ..HighState::default() };
     state.imu.quaternion = [1.0, 0.0, 0.0, 0.0];
     state.bms.soc = 87;
     let bytes = state.encode(WireCrc::Encrypted);

@@ -11,7 +11,7 @@ use obqac_ipc::{
     ControllerState, RobotState, TopicPublisher, TopicSubscriber, VelocityCommand, create_node, mono_ns,
 };
 use obqac_unitree::codec::high_state::field;
-use obqac_unitree::codec::{HighCmd, HighState, WireCrc};
+use obqac_unitree::codec::{Header, HighCmd, HighState, WireCrc};
 
 const MS: u64 = 1_000_000;
 
@@ -28,7 +28,7 @@ fn command(seq: u64, u: [f64; 4], valid_ms: u64) -> VelocityCommand {
 }
 
 fn robot_state(height: f32) -> HighState {
-    HighState { level_flag: 0xEE, mode: 2, body_height: height, ..HighState::default() }
+    HighState { header: Header::high_level(), mode: 2, body_height: height, ..HighState::default() }
 }
 
 /// Starts a bridge towards `robot` and returns it with its address as seen from the robot.
@@ -60,7 +60,10 @@ fn zero_velocity_until_the_first_command_at_the_configured_rate() {
     while start.elapsed() < Duration::from_millis(300) {
         let (c, crc, _, _) = robot.recv_cmd().unwrap();
         assert!(is_zero(&c), "moving without a command: {c:?}");
-        assert_eq!((c.mode, c.gait_type, c.level_flag, crc, c.bms.off), (2, 1, 0xEE, WireCrc::Plain, 0));
+        assert_eq!(
+            (c.mode, c.gait_type, c.header.level_flag, crc, c.bms.off),
+            (2, 1, 0xEE, WireCrc::Plain, 0)
+        );
         n += 1;
     }
     // 500 Hz for 0.3 s is 150 datagrams; allow for a loaded machine but not for a slow loop.

@@ -9,7 +9,7 @@ use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 
 use common::{FakeRobotSocket, Stack};
-use obqac_unitree::codec::HighState;
+use obqac_unitree::codec::{Header, HighState};
 
 /// The service manager's end of `NOTIFY_SOCKET`.
 struct Manager {
@@ -70,7 +70,7 @@ fn ready_then_watchdog_pings_link_status_and_stopping() {
     }
 
     // The robot answers: the link comes up.
-    let state = HighState { level_flag: 0xEE, mode: 2, ..HighState::default() };
+    let state = HighState { header: Header::high_level(), mode: 2, ..HighState::default() };
     let mut up = false;
     let end = Instant::now() + Duration::from_secs(3);
     while !up && Instant::now() < end {

@@ -8,7 +8,7 @@
 use obqac_ipc::{VelocityCommand, age_ns};
 
 use super::config::{BODY_HEIGHT_DELTA_RANGE, BridgeConfig, HoldBehaviour, VelocityLimits};
-use crate::codec::{HighCmd, WireCrc, mode};
+use crate::codec::{Header, HighCmd, WireCrc, mode};
 
 /// Why the bridge sends zero velocity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -105,7 +105,7 @@ impl CmdBuilder {
     /// ignored, height comes from `body_height_m`.
     pub fn high_cmd(&self, d: &Decision) -> HighCmd {
         let base = HighCmd {
-            level_flag: self.level_flag,
+            header: Header { level_flag: self.level_flag, ..Header::default() },
             gait_type: self.gait,
             foot_raise_height: self.foot_raise_height_m,
             ..HighCmd::default()
@@ -196,7 +196,7 @@ mod tests {
     fn walk_maps_flu_to_highcmd_and_clamps_to_the_limits() {
         let b = CmdBuilder::new(&BridgeConfig::default());
         let c = b.high_cmd(&Decision::Walk { u: [0.3, 0.5, -0.2, 9.0], body_height_m: 0.25 });
-        assert_eq!((c.mode, c.gait_type, c.level_flag), (2, 1, 0xEE));
+        assert_eq!((c.mode, c.gait_type, c.header.level_flag), (2, 1, 0xEE));
         assert_eq!(c.velocity, [0.5, -0.2]);
         assert_eq!(c.yaw_speed, 0.3);
         assert!((c.body_height - (-0.03)).abs() < 1e-6);

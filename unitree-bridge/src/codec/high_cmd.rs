@@ -1,6 +1,6 @@
 //! `HighCmd`: the 129-byte datagram a client sends to the robot's sport service (port 8082).
 
-use super::{DecodeError, Decoded, HIGH_LEVEL, Reader, WireCrc, Writer, check_frame, seal};
+use super::{DecodeError, Decoded, Header, Reader, WireCrc, Writer, check_frame, seal};
 
 /// Size of a HighCmd datagram (`HIGH_CMD_LENGTH = 0x81`).
 pub const HIGH_CMD_LEN: usize = 129;
@@ -8,10 +8,10 @@ pub const HIGH_CMD_LEN: usize = 129;
 /// Byte offsets of the fields (notes §3), for callers and tests that look at raw datagrams.
 pub mod field {
     use core::ops::Range;
-    /// `head`, `FE EF`.
-    pub const HEAD: Range<usize> = 0..2;
+    /// `head`, `FE EF` (the common header, [`crate::codec::header`]).
+    pub const HEAD: Range<usize> = crate::codec::header::field::HEAD;
     /// `levelFlag`.
-    pub const LEVEL_FLAG: usize = 2;
+    pub const LEVEL_FLAG: usize = crate::codec::header::field::LEVEL_FLAG;
     /// `mode`.
     pub const MODE: usize = 22;
     /// `gaitType`.
@@ -61,16 +61,9 @@ pub struct Led {
 /// Every field of `HighCmd` except `head` (always `FE EF`) and `crc` (computed on encode).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HighCmd {
-    /// `levelFlag`: 0xEE (SDK default, EDU) or 0x00 (non-EDU community setting).
-    pub level_flag: u8,
-    /// `frameReserve`.
-    pub frame_reserve: u8,
-    /// `SN`.
-    pub sn: [u32; 2],
-    /// `version`.
-    pub version: [u32; 2],
-    /// `bandWidth`.
-    pub band_width: u16,
+    /// The common header: `levelFlag` 0xEE (SDK default, EDU) or 0x00 (non-EDU community setting),
+    /// `frameReserve`, `SN`, `version`, `bandWidth`.
+    pub header: Header,
     /// `mode`, see [`super::mode`].
     pub mode: u8,
     /// `gaitType`, see [`super::gait`].
@@ -103,11 +96,7 @@ impl Default for HighCmd {
     /// An all-zero struct, as C++ `HighCmd cmd = {0}`.
     fn default() -> Self {
         Self {
-            level_flag: 0,
-            frame_reserve: 0,
-            sn: [0; 2],
-            version: [0; 2],
-            band_width: 0,
+            header: Header::default(),
             mode: 0,
             gait_type: 0,
             speed_level: 0,
@@ -128,7 +117,7 @@ impl Default for HighCmd {
 impl HighCmd {
     /// What the SDK's `InitCmdData` produces from a zeroed struct: levelFlag 0xEE, all else zero.
     pub fn sdk_init() -> Self {
-        Self { level_flag: HIGH_LEVEL, ..Self::default() }
+        Self { header: Header::high_level(), ..Self::default() }
     }
 
     /// Encodes into a new datagram with the given CRC form.
@@ -141,14 +130,7 @@ impl HighCmd {
     /// Encodes into `buf`, writing all 129 bytes.
     pub fn encode_into(&self, buf: &mut [u8; HIGH_CMD_LEN], crc: WireCrc) {
         let mut w = Writer::new(buf);
-        w.bytes(&super::HEAD);
-        w.u8(self.level_flag);
-        w.u8(self.frame_reserve);
-        w.u32(self.sn[0]);
-        w.u32(self.sn[1]);
-        w.u32(self.version[0]);
-        w.u32(self.version[1]);
-        w.u16(self.band_width);
+        self.header.write(&mut w);
         w.u8(self.mode);
         w.u8(self.gait_type);
         w.u8(self.speed_level);
@@ -172,13 +154,9 @@ impl HighCmd {
     /// Decodes a datagram: checks length, head and CRC (plain or encrypted, whatever the levelFlag).
     pub fn decode(bytes: &[u8]) -> Result<Decoded<Self>, DecodeError> {
         let crc = check_frame(bytes, HIGH_CMD_LEN)?;
-        let mut r = Reader::new(bytes, 2);
+        let mut r = Reader::new(bytes, 0);
         let packet = Self {
-            level_flag: r.u8(),
-            frame_reserve: r.u8(),
-            sn: [r.u32(), r.u32()],
-            version: [r.u32(), r.u32()],
-            band_width: r.u16(),
+            header: Header::read(&mut r),
             mode: r.u8(),
             gait_type: r.u8(),
             speed_level: r.u8(),
@@ -233,7 +211,8 @@ mod tests {
 
     #[test]
     fn tv3_non_edu_level_flag_zero() {
-        let b = HighCmd { level_flag: 0x00, ..tv2() }.encode(WireCrc::Plain);
+        let b = HighCmd { header: Header { level_flag: 0x00, ..Header::high_level() }, ..tv2() }
+            .encode(WireCrc::Plain);
         let mut expected = hex(TV2_HEX);
         expected[2] = 0x00;
         expected[125..].copy_from_slice(&hex("ae3c0b4c"));
@@ -283,7 +262,7 @@ mod tests {
             led: [Led { r: 1, g: 2, b: 3 }; 4],
             wireless_remote: [0x42; 40],
             reserve: 0x1122_3344,
-            band_width: 0xBEEF,
+            header: Header { band_width: 0xBEEF, ..Header::high_level() },
             ..HighCmd::sdk_init()
         };
         cmd.encode_into(&mut buf, WireCrc::Plain);
@@ -291,6 +270,7 @@ mod tests {
         assert_eq!(&buf[field::HEAD], &[0xFE, 0xEF]);
         assert_eq!(buf[field::LEVEL_FLAG], 0xEE);
         assert_eq!(&buf[20..22], &0xBEEFu16.to_le_bytes());
+        assert_eq!(&buf[..crate::codec::HEADER_LEN], &cmd.header.emit(), "the shared header codec");
         assert_eq!((buf[field::MODE], buf[field::GAIT_TYPE], buf[24]), (7, 3, 9));
         assert_eq!(f(field::FOOT_RAISE_HEIGHT), 1.0);
         assert_eq!(f(field::BODY_HEIGHT), 2.0);
@@ -339,7 +319,9 @@ mod tests {
             reserve in any::<u32>(),
         ) -> HighCmd {
             HighCmd {
-                level_flag: head.0, frame_reserve: head.1, sn: head.2, version: head.3, band_width: head.4,
+                header: Header {
+                    level_flag: head.0, frame_reserve: head.1, sn: head.2, version: head.3, band_width: head.4,
+                },
                 mode: bytes.0, gait_type: bytes.1, speed_level: bytes.2,
                 foot_raise_height: f[0], body_height: f[1], position: [f[2], f[3]],
                 euler: [f[4], f[5], f[6]], velocity: [f[7], f[8]], yaw_speed: f[9],

@@ -1,7 +1,7 @@
 //! `HighState`: the 1087-byte datagram the robot streams back to the client.
 
 use super::remote::WirelessRemote;
-use super::{DecodeError, Decoded, Reader, WireCrc, Writer, check_frame, seal};
+use super::{DecodeError, Decoded, Header, Reader, WireCrc, Writer, check_frame, seal};
 
 /// Size of a HighState datagram (`HIGH_STATE_LENGTH = 0x43f`).
 pub const HIGH_STATE_LEN: usize = 1087;
@@ -12,10 +12,10 @@ pub const MOTORS: usize = 20;
 /// Byte offsets of the fields (notes §4).
 pub mod field {
     use core::ops::Range;
-    /// `levelFlag`.
-    pub const LEVEL_FLAG: usize = 2;
+    /// `levelFlag` (the common header, [`crate::codec::header`]).
+    pub const LEVEL_FLAG: usize = crate::codec::header::field::LEVEL_FLAG;
     /// `SN`, u32[2].
-    pub const SN: Range<usize> = 4..12;
+    pub const SN: Range<usize> = crate::codec::header::field::SN;
     /// `imu.quaternion` (w, x, y, z).
     pub const IMU_QUATERNION: Range<usize> = 22..38;
     /// `imu.rpy`.
@@ -135,16 +135,10 @@ pub struct Cartesian {
 /// Every field of `HighState` except `head` (always `FE EF`) and `crc`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HighState {
-    /// `levelFlag` (0xEE with an encrypted CRC or another flag with a plain one, notes §2.4).
-    pub level_flag: u8,
-    /// `frameReserve`.
-    pub frame_reserve: u8,
-    /// `SN` (community reading: byte 4 type, 4 = Go1; byte 5 model, 1 AIR, 2 PRO, 3 EDU).
-    pub sn: [u32; 2],
-    /// `version`.
-    pub version: [u32; 2],
-    /// `bandWidth`.
-    pub band_width: u16,
+    /// The common header: `levelFlag` (0xEE with an encrypted CRC or another flag with a plain one,
+    /// notes §2.4), `frameReserve`, `SN` (community reading: byte 4 type, 4 = Go1; byte 5 model,
+    /// 1 AIR, 2 PRO, 3 EDU), `version`, `bandWidth`.
+    pub header: Header,
     /// IMU.
     pub imu: ImuState,
     /// Motor states; joints 0..11 = FR0-2, FL0-2, RR0-2, RL0-2.
@@ -186,11 +180,7 @@ pub struct HighState {
 impl Default for HighState {
     fn default() -> Self {
         Self {
-            level_flag: 0,
-            frame_reserve: 0,
-            sn: [0; 2],
-            version: [0; 2],
-            band_width: 0,
+            header: Header::default(),
             imu: ImuState::default(),
             motor_state: [MotorState::default(); MOTORS],
             bms: BmsState::default(),
@@ -229,14 +219,7 @@ impl HighState {
     /// Encodes into `buf`, writing all 1087 bytes.
     pub fn encode_into(&self, buf: &mut [u8; HIGH_STATE_LEN], crc: WireCrc) {
         let mut w = Writer::new(buf);
-        w.bytes(&super::HEAD);
-        w.u8(self.level_flag);
-        w.u8(self.frame_reserve);
-        w.u32(self.sn[0]);
-        w.u32(self.sn[1]);
-        w.u32(self.version[0]);
-        w.u32(self.version[1]);
-        w.u16(self.band_width);
+        self.header.write(&mut w);
         let imu = &self.imu;
         w.f32s(&imu.quaternion);
         w.f32s(&imu.gyroscope);
@@ -282,14 +265,10 @@ impl HighState {
     /// Decodes a datagram: checks length, head and CRC (plain or encrypted, whatever the levelFlag).
     pub fn decode(bytes: &[u8]) -> Result<Decoded<Self>, DecodeError> {
         let crc = check_frame(bytes, HIGH_STATE_LEN)?;
-        let mut r = Reader::new(bytes, 2);
+        let mut r = Reader::new(bytes, 0);
         let cart = |r: &mut Reader| Cartesian { x: r.f32(), y: r.f32(), z: r.f32() };
         let packet = Self {
-            level_flag: r.u8(),
-            frame_reserve: r.u8(),
-            sn: [r.u32(), r.u32()],
-            version: [r.u32(), r.u32()],
-            band_width: r.u16(),
+            header: Header::read(&mut r),
             imu: ImuState {
                 quaternion: r.array(Reader::f32),
                 gyroscope: r.array(Reader::f32),
@@ -352,7 +331,7 @@ mod tests {
     /// fields it used are unknown, so only the round trip is checked here).
     fn tv5() -> HighState {
         let mut s = HighState {
-            level_flag: 0xEE,
+            header: Header::high_level(),
             mode: 2,
             gait_type: 1,
             body_height: 0.28,
@@ -385,7 +364,7 @@ mod tests {
     #[test]
     fn fields_land_at_the_documented_offsets() {
         let mut s = tv5();
-        s.sn = [0x0304, 0];
+        s.header.sn = [0x0304, 0];
         s.imu.rpy = [0.1, 0.2, 0.3];
         s.imu.temperature = -5;
         s.motor_state[3].q = 1.5;
@@ -399,6 +378,7 @@ mod tests {
         let b = s.encode(WireCrc::Plain);
         let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
         assert_eq!(&b[..2], &[0xFE, 0xEF]);
+        assert_eq!(&b[..crate::codec::HEADER_LEN], &s.header.emit(), "the shared header codec");
         assert_eq!(b[field::LEVEL_FLAG], 0xEE);
         assert_eq!((b[field::SN.start], b[field::SN.start + 1]), (4, 3));
         assert_eq!(f(field::IMU_QUATERNION.start), 1.0);
@@ -473,7 +453,9 @@ mod tests {
             let mut it = f.into_iter();
             let mut n = || it.next().unwrap();
             let s = HighState {
-                level_flag: ints.0, frame_reserve: ints.1, sn: ints.2, version: ints.3, band_width: ints.4,
+                header: Header {
+                    level_flag: ints.0, frame_reserve: ints.1, sn: ints.2, version: ints.3, band_width: ints.4,
+                },
                 imu: ImuState {
                     quaternion: [n(), n(), n(), n()], gyroscope: [n(), n(), n()],
                     accelerometer: [n(), n(), n()], rpy: [n(), n(), n()], temperature: ints.5,

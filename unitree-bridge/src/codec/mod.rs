@@ -8,18 +8,17 @@
 #![forbid(unsafe_code)]
 
 pub mod crc;
+pub mod header;
 pub mod high_cmd;
 pub mod high_state;
 pub mod limits;
 pub mod remote;
 
 pub use crc::{WireCrc, decrypt_crc, encrypt_crc, packet_crc, sdk_accepts, sdk_crc32};
+pub use header::{HEAD, HEADER_LEN, Header};
 pub use high_cmd::{BmsCmd, HIGH_CMD_LEN, HighCmd, Led};
 pub use high_state::{BmsState, Cartesian, HIGH_STATE_LEN, HighState, ImuState, MotorState};
 pub use remote::{Buttons, WirelessRemote};
-
-/// The two bytes every SDK datagram starts with (`HEAD` in the SDK library).
-pub const HEAD: [u8; 2] = [0xFE, 0xEF];
 
 /// `levelFlag` of high-level packets as the SDK's `InitCmdData` sets it (`HIGHLEVEL`).
 pub const HIGH_LEVEL: u8 = 0xEE;

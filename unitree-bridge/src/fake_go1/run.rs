@@ -16,7 +16,7 @@ use tracing::{info, warn};
 use super::body::{Battery, Body, target_from_cmd};
 use super::config::{CommandLoss, FakeGo1Config};
 use crate::codec::high_state::field;
-use crate::codec::{Cartesian, HIGH_STATE_LEN, HighCmd, HighState, MotorState, sdk_accepts};
+use crate::codec::{Cartesian, HIGH_STATE_LEN, Header, HighCmd, HighState, MotorState, sdk_accepts};
 use crate::rt::{PeriodicTimer, poll};
 
 /// Like the SDK's server mode: a client that sends nothing valid for this long is dropped, and the
@@ -125,7 +125,7 @@ pub fn run(
                 continue;
             }
             match HighCmd::decode(&rx_buf[..len.min(rx_buf.len())]) {
-                Ok(d) if sdk_accepts(d.packet.level_flag, d.crc, cfg.developer) => {
+                Ok(d) if sdk_accepts(d.packet.header.level_flag, d.crc, cfg.developer) => {
                     if d.packet.bms.off == 0xA5 {
                         warn!("client asked to switch the battery off (bms.off = 0xA5)");
                     }
@@ -190,8 +190,11 @@ pub fn run(
 /// The parts of HighState that never change: header, SN (Go1 EDU), motors in servo mode.
 fn initial_state(cfg: &FakeGo1Config) -> HighState {
     let mut s = HighState {
-        level_flag: cfg.reply_level_flag.clamp(0, 255) as u8,
-        sn: [0x0000_0304, 0], // byte 4 = 4 (Go1), byte 5 = 3 (EDU), community reading
+        header: Header {
+            level_flag: cfg.reply_level_flag.clamp(0, 255) as u8,
+            sn: [0x0000_0304, 0], // byte 4 = 4 (Go1), byte 5 = 3 (EDU), community reading
+            ..Header::default()
+        },
         ..HighState::default()
     };
     let stand = [0.0f32, 0.67, -1.3];
