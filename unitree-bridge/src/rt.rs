@@ -125,6 +125,7 @@ mod tests {
         assert_eq!(poll([t.fd()], Some(500_000_000)), [true]);
         assert!(obqac_ipc::mono_ns() >= start + 1_000_000);
         assert!(t.take_expirations() >= 1);
+        // Asleep on purpose, not waiting for anything: the periods missed meanwhile must be counted.
         std::thread::sleep(std::time::Duration::from_millis(5));
         assert!(t.take_expirations() >= 4, "periods missed while asleep are counted");
         assert_eq!(t.take_expirations(), 0);

@@ -42,6 +42,29 @@ fn bridge_for(stack: &Stack, robot: &FakeRobotSocket, extra: &[&str]) -> (common
     (bridge, from)
 }
 
+/// Waits, without a fixed sleep, until the bridge acts on `publisher`'s samples: publishes a
+/// short-lived marker command every 2 ms until the robot sees it on the wire, then waits until the
+/// marker has expired and the bridge is back to zero velocity, and drains what is queued. The bridge
+/// is then in the state it starts in (zero velocity, nothing fresh), with this publisher connected.
+fn wait_until_the_bridge_hears(publisher: &TopicPublisher<VelocityCommand>, robot: &FakeRobotSocket) {
+    const MARKER: f32 = 0.0625; // exact in f32, used by no test
+    const MARKER_VALID_MS: u64 = 20; // shorter than every command timeout used here
+    let mut last_publish: Option<Instant> = None;
+    wait_for(Duration::from_secs(5), || {
+        if last_publish.is_none_or(|t| t.elapsed() >= Duration::from_millis(2)) {
+            publisher.publish(command(0, [0.0, MARKER as f64, 0.0, 0.0], MARKER_VALID_MS)).unwrap();
+            last_publish = Some(Instant::now());
+        }
+        robot.recv_cmd().filter(|(c, ..)| c.velocity[0] == MARKER)
+    })
+    .expect("the bridge never sent the marker command: its subscriber is not connected");
+    // Datagrams arrive in send order: the first zero after a marker comes after the newest marker
+    // expired, and nothing is published any more.
+    wait_for(Duration::from_secs(1), || robot.recv_cmd().filter(|(c, ..)| is_zero(c)))
+        .expect("the marker command never expired");
+    robot.drain();
+}
+
 /// Sends `n` copies of a datagram.
 fn send_n(socket: &UdpSocket, bytes: &[u8], to: SocketAddr, n: usize) {
     for _ in 0..n {
@@ -84,8 +107,7 @@ fn a_new_command_is_sent_at_once_and_hold_or_expiry_zeroes_at_once() {
     let (_bridge, _) = bridge_for(&stack, &robot, &[]);
     let node = create_node(&stack.ipc, "test_immediate").unwrap();
     let publisher = TopicPublisher::new(&node, VELOCITY_COMMAND).unwrap();
-    // Let the subscriber connect.
-    std::thread::sleep(Duration::from_millis(60));
+    wait_until_the_bridge_hears(&publisher, &robot);
     let first = |robot: &FakeRobotSocket, pred: &dyn Fn(&HighCmd) -> bool| -> u64 {
         let t0 = Instant::now();
         loop {
@@ -97,6 +119,7 @@ fn a_new_command_is_sent_at_once_and_hold_or_expiry_zeroes_at_once() {
         }
     };
     for (i, v) in [0.1f32, 0.2, 0.3, 0.4, 0.5].into_iter().enumerate() {
+        // Not a wait for anything: moves each sample to another phase of the 20 ms send grid.
         std::thread::sleep(Duration::from_millis(3 + 3 * i as u64));
         robot.drain();
         let t_pub = realtime_ns();
@@ -128,8 +151,7 @@ fn a_stale_command_is_zeroed_within_the_command_timeout_plus_two_periods() {
     let (_bridge, _) = bridge_for(&stack, &robot, &[]);
     let node = create_node(&stack.ipc, "test_stale").unwrap();
     let publisher = TopicPublisher::new(&node, VELOCITY_COMMAND).unwrap();
-    std::thread::sleep(Duration::from_millis(50));
-    robot.drain();
+    wait_until_the_bridge_hears(&publisher, &robot);
     let t_cmd = realtime_ns();
     publisher.publish(command(1, [0.2, 0.5, -0.1, 0.0], 10_000)).unwrap();
     let mut walked = 0;
