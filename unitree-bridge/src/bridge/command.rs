@@ -134,6 +134,11 @@ impl CmdBuilder {
         }
     }
 
+    /// The CRC form the datagrams carry.
+    pub fn crc(&self) -> WireCrc {
+        self.crc
+    }
+
     /// Encodes a decision into a datagram with the configured CRC form.
     pub fn encode(&self, d: &Decision, out: &mut [u8; crate::codec::HIGH_CMD_LEN]) {
         self.high_cmd(d).encode_into(out, self.crc);

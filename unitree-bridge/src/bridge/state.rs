@@ -72,9 +72,15 @@ impl LinkStats {
 
     /// True when no valid HighState arrived within `timeout_ns` (always true before the first).
     pub fn link_lost(&self, now_ns: u64, timeout_ns: u64) -> bool {
-        let age = age_ns(self.last_rx_ns, now_ns);
-        age == NEVER || age > timeout_ns
+        link_lost(self.last_rx_ns, now_ns, timeout_ns)
     }
+}
+
+/// True when the newest valid HighState (received at `last_rx_ns`, 0 = never) is older than
+/// `timeout_ns` at `now_ns` (always true before the first).
+pub fn link_lost(last_rx_ns: u64, now_ns: u64, timeout_ns: u64) -> bool {
+    let age = age_ns(last_rx_ns, now_ns);
+    age == NEVER || age > timeout_ns
 }
 
 /// Fills a `RobotState` from the newest HighState (default fields when none yet) and the counters.
