@@ -105,6 +105,19 @@ pub fn setup_realtime(lock_memory: bool, cpu: Option<usize>, fifo_priority: Opti
     warnings
 }
 
+/// Moves the calling thread back to `SCHED_OTHER` (priority 0). A thread inherits the scheduling
+/// policy of the thread that spawned it, so a helper thread spawned by a `SCHED_FIFO` loop would
+/// otherwise compete with that loop at real-time priority. Lowering is always permitted; the CPU
+/// affinity is left as it is.
+pub fn demote_this_thread() -> io::Result<()> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: pid 0 is the calling thread; param lives for the call.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(())
+}
+
 /// Registers SIGTERM and SIGINT to set the returned flag (iceoryx2's own handling is disabled by
 /// `obqac_ipc::create_node`).
 pub fn termination_flag() -> io::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
@@ -129,6 +142,24 @@ mod tests {
         std::thread::sleep(std::time::Duration::from_millis(5));
         assert!(t.take_expirations() >= 4, "periods missed while asleep are counted");
         assert_eq!(t.take_expirations(), 0);
+    }
+
+    #[test]
+    fn a_demoted_thread_runs_under_sched_other() {
+        let policy = std::thread::spawn(|| {
+            // SCHED_BATCH is allowed without privileges: start from something that is not OTHER.
+            let param = libc::sched_param { sched_priority: 0 };
+            // SAFETY: changes only this test thread's policy.
+            assert_eq!(unsafe { libc::sched_setscheduler(0, libc::SCHED_BATCH, &param) }, 0);
+            // SAFETY: reads this thread's policy.
+            assert_eq!(unsafe { libc::sched_getscheduler(0) }, libc::SCHED_BATCH);
+            demote_this_thread().unwrap();
+            // SAFETY: as above.
+            unsafe { libc::sched_getscheduler(0) }
+        })
+        .join()
+        .unwrap();
+        assert_eq!(policy, libc::SCHED_OTHER);
     }
 
     #[test]

@@ -5,13 +5,16 @@
 
 pub mod command;
 pub mod config;
+pub mod health;
 pub mod measure;
+pub mod monitor;
 pub mod run;
 pub mod schedule;
 pub mod state;
 
 pub use command::{CmdBuilder, Decision, ZeroReason, decide};
 pub use config::{BridgeConfig, Gait, HoldBehaviour};
+pub use health::{Health, LoopFault};
 pub use run::{RunError, RunOptions, run};
 pub use schedule::{Outgoing, Phase, Plan, Schedule, Tick};
 pub use state::{LinkStats, Rx, classify};
