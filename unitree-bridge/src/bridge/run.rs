@@ -1,9 +1,13 @@
-//! The bridge loop: one thread, woken by the send timer (absolute grid), a command notification or
-//! a datagram, whichever comes first. Nothing in the loop allocates or blocks except `ppoll`.
+//! The bridge's I/O shell: one thread, woken by the send timer (absolute grid), a command
+//! notification or a datagram, whichever comes first. Each wake-up it reads the clock, takes the
+//! newest command sample and every waiting datagram, lets the pure [`Schedule`] decide, and carries
+//! the decision out: send the HighCmd, publish `RobotState`, update the shared [`Health`]. It logs
+//! nothing and formats nothing while running: the [`monitor`](super::monitor) thread does, from
+//! [`Health`]. Nothing in the loop allocates or blocks except `ppoll`.
 
 use std::io;
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
-use std::os::fd::AsRawFd;
+use std::os::fd::{AsRawFd, RawFd};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -11,24 +15,18 @@ use iceoryx2::prelude::FileDescriptorBased;
 use obqac_ipc::sd_notify::{SdNotify, WatchdogPacer};
 use obqac_ipc::services::{ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{
-    IpcConfig, IpcError, TopicPublisher, TopicSubscriber, VelocityCommand, create_node, mono_ns,
+    IpcConfig, IpcError, RobotState, TopicPublisher, TopicSubscriber, VelocityCommand, create_node, mono_ns,
 };
-use tracing::{debug, info, warn};
+use tracing::info;
 
-use super::command::{CmdBuilder, Decision, ZeroReason, decide};
 use super::config::BridgeConfig;
+use super::health::{Health, LoopFault};
 use super::measure::{MeasureReport, Recorder};
+use super::monitor::{self, Monitor};
+use super::schedule::{Outgoing, Phase, Schedule, Tick};
 use super::state::{LinkStats, Rx, classify, robot_state};
 use crate::codec::{HIGH_CMD_LEN, HighState};
 use crate::rt::{PeriodicTimer, poll};
-
-/// Immediate sends closer than this to the previous send wait for it, so a flood of command samples
-/// cannot flood the robot (at most 10 kHz).
-const MIN_SEND_GAP_NS: u64 = 100_000;
-/// `RobotState` is published at least this often even without HighState, to report link loss.
-const STATE_HEARTBEAT_NS: u64 = 20_000_000;
-/// Watchdog transitions are logged at most once per this interval.
-const TRANSITION_LOG_NS: u64 = 1_000_000_000;
 
 /// Set-up failures of the bridge. Runtime problems are counted, never returned.
 #[derive(Debug, thiserror::Error)]
@@ -105,165 +103,167 @@ pub fn run(
         .map_err(|source| RunError::Bind { addr: cfg.bind_addr.clone(), source })?;
     socket.set_nonblocking(true).map_err(|source| RunError::Os { what: "set_nonblocking", source })?;
     let local = socket.local_addr().map_err(|source| RunError::Os { what: "local_addr", source })?;
+    let start = mono_ns();
+    let health = Arc::new(Health::default());
+    // Spawned before this thread is served by the pool: the thread's own allocations (and every
+    // log line it formats) go to the system allocator. Dropping it (also on an error below) lets
+    // it say what is left and joins it.
+    let monitor_thread = monitor::spawn(health.clone(), opts.sd.clone(), Monitor::new(cfg, start))
+        .map_err(|source| RunError::Os { what: "monitor thread", source })?;
     // From here on iceoryx2's per-sample loan records come from the pre-faulted pool (when the
     // process installed `obqac_ipc::pool_alloc::PoolAllocator`).
     obqac_ipc::pool_alloc::serve_this_thread();
 
-    let period = cfg.period_ns();
-    let timeout_ns = (cfg.command_timeout_s * 1e9) as u64;
-    let link_timeout_ns = (cfg.link_loss_timeout_s * 1e9) as u64;
-    let log_interval_ns = (cfg.log_interval_s * 1e9) as u64;
-    let builder = CmdBuilder::new(cfg);
-    let start = mono_ns();
-    let timer = PeriodicTimer::new(start + period, period)
+    let mut schedule = Schedule::new(cfg, start);
+    let period = schedule.timing().period_ns;
+    let timer = PeriodicTimer::new(schedule.next_slot_ns(), period)
         .map_err(|source| RunError::Os { what: "timerfd", source })?;
     // SAFETY: the listener outlives every use of its descriptor in this function.
     let listener_fd = unsafe { cmd_sub.listener().file_descriptor().native_handle() };
-    let fds = [timer.fd(), listener_fd, socket.as_raw_fd()];
-
-    let mut link = Link { socket, robot, stats: LinkStats::default(), buf: [0u8; HIGH_CMD_LEN] };
-    let mut rx_buf = [0u8; 2048];
-    let mut newest: Option<VelocityCommand> = None;
-    let mut last_state: Option<HighState> = None;
-    let mut state_seq = 0u64;
-    let mut last_send = 0u64;
-    let mut pending = false;
-    let mut walking = false;
-    let mut sample_unsent = false;
-    let mut last_publish = 0u64;
-    let mut grid_next = start + period;
-    let mut log = LogState::new(start);
-    let mut recorder = opts.measure_ns.map(|ns| Recorder::new(period, ns));
-    let measure_end = opts.measure_ns.map(|ns| start + ns);
     let sd = &*opts.sd;
-    let mut pacer = WatchdogPacer::new(sd);
+    let mut shell = Shell {
+        cmd_sub: &cmd_sub,
+        state_pub: &state_pub,
+        listener_fd,
+        link: Link { socket, robot, stats: LinkStats::default(), buf: [0u8; HIGH_CMD_LEN] },
+        rx_buf: [0u8; 2048],
+        last_state: None,
+        timer,
+        health: &health,
+        sd,
+        pacer: WatchdogPacer::new(sd),
+        recorder: opts.measure_ns.map(|ns| Recorder::new(period, ns)),
+    };
 
     info!(%robot, %local, rate_hz = cfg.rate_hz, level_flag = cfg.level_flag, encrypt_crc = cfg.encrypt_crc,
         "bridge running; zero velocity until the first command");
     on_bound(local);
     sd.ready("running; waiting for the robot");
 
-    loop {
-        // Wake for a deferred send, and exactly when the walking command goes stale or expires, so
-        // the zero goes out then and not up to a period later.
-        let wake_at = [
-            pending.then_some(last_send + MIN_SEND_GAP_NS),
-            newest
-                .as_ref()
-                .filter(|_| walking)
-                .map(|c| c.t_computed_ns.saturating_add(timeout_ns).min(c.valid_until_ns).saturating_add(1)),
-            pacer.next_due_ns(),
-        ]
-        .into_iter()
-        .flatten()
-        .min();
-        let timeout = wake_at.map(|t| t.saturating_sub(mono_ns()).max(1));
-        let [tick, notified, _readable] = poll(fds, timeout);
-        if opts.stop.load(Ordering::Relaxed) || measure_end.is_some_and(|end| mono_ns() >= end) {
-            break;
+    shell.run_until_stop(&mut schedule, &opts.stop, opts.measure_ns.map(|ns| start + ns));
+    shell.shutdown(&mut schedule);
+    let (stats, recorder) = (shell.link.stats, shell.recorder);
+    drop(monitor_thread);
+    info!(sent = stats.sent, received = stats.received, "bridge stopped");
+    Ok(RunSummary { stats, measure: recorder.map(|r| r.report()) })
+}
+
+/// The loop's I/O: ports, socket, timer, and where it reports.
+struct Shell<'a> {
+    cmd_sub: &'a TopicSubscriber<VelocityCommand>,
+    state_pub: &'a TopicPublisher<RobotState>,
+    listener_fd: RawFd,
+    link: Link,
+    rx_buf: [u8; 2048],
+    /// The newest valid HighState.
+    last_state: Option<HighState>,
+    timer: PeriodicTimer,
+    health: &'a Health,
+    sd: &'a SdNotify,
+    pacer: WatchdogPacer,
+    recorder: Option<Recorder>,
+}
+
+impl Shell<'_> {
+    /// Runs the schedule until a stop request (or the end of the measurement).
+    fn run_until_stop(&mut self, s: &mut Schedule, stop: &AtomicBool, measure_end: Option<u64>) {
+        let fds = [self.timer.fd(), self.listener_fd, self.link.socket.as_raw_fd()];
+        loop {
+            let wake_at = s.wake_at_ns().into_iter().chain(self.pacer.next_due_ns()).min();
+            let timeout = wake_at.map(|t| t.saturating_sub(mono_ns()).max(1));
+            let [tick, notified, _readable] = poll(fds, timeout);
+            if stop.load(Ordering::Relaxed) || measure_end.is_some_and(|end| mono_ns() >= end) {
+                return;
+            }
+            self.pacer.tick(self.sd, mono_ns());
+            let expirations = if tick { self.timer.take_expirations() } else { 0 };
+            if notified {
+                self.cmd_sub.clear_notifications();
+            }
+            // Always drain: cheap, and a missed notification must not leave a command unread.
+            let mut sample = None;
+            while let Ok(Some(c)) = self.cmd_sub.next() {
+                sample = Some(c);
+            }
+            let new_state = self.receive();
+
+            let now = mono_ns();
+            let last_rx_ns = self.link.stats.last_rx_ns;
+            let plan = s.step(&Tick { now_ns: now, expirations, sample, last_rx_ns, new_state });
+            self.link.stats.overruns += plan.skipped_slots;
+            if let Some(out) = plan.send {
+                let t_sent = self.send(s, &out);
+                if let Some(rec) = self.recorder.as_mut() {
+                    if let Some(deadline) = out.slot_ns {
+                        rec.periodic_send(deadline, t_sent);
+                    }
+                    // This datagram carries a command sample not sent before: its latency counts.
+                    if let Some(t_computed) = out.first_of_sample_ns {
+                        rec.command_send(t_computed, t_sent);
+                    }
+                }
+                if out.verdict_changed {
+                    self.health.verdict_changed(out.zero_reason());
+                }
+            }
+            if plan.link_changed {
+                self.health.link_changed(plan.link_lost, now, &self.link.stats);
+            }
+            if let Some(seq) = plan.publish_seq {
+                let sample =
+                    robot_state(self.last_state.as_ref(), &self.link.stats, seq, now, plan.link_lost);
+                if let Err(e) = self.state_pub.publish(sample) {
+                    self.health.publish_failed(LoopFault::publish(&e));
+                }
+            }
+            self.health.mirror(&self.link.stats);
         }
-        pacer.tick(sd, mono_ns());
-        let mut deadline = None;
-        if tick {
-            let n = timer.take_expirations();
-            if n > 0 {
-                link.stats.overruns += n - 1;
-                deadline = Some(grid_next + (n - 1) * period);
-                grid_next += n * period;
+    }
+
+    /// Zero velocity at once, then on the send grid until the schedule says the shutdown is over.
+    fn shutdown(&mut self, s: &mut Schedule) {
+        let first = s.stop(mono_ns());
+        self.health.stopping();
+        self.send(s, &first);
+        while s.phase() != Phase::Stopped {
+            let timeout = s.wake_at_ns().map(|t| t.saturating_sub(mono_ns()).max(1));
+            let [tick] = poll([self.timer.fd()], timeout);
+            if tick {
+                self.timer.take_expirations();
+            }
+            let plan = s.step(&Tick { now_ns: mono_ns(), ..Tick::default() });
+            if let Some(out) = plan.send {
+                let t = self.send(s, &out);
+                self.pacer.tick(self.sd, t);
             }
         }
-        if notified {
-            cmd_sub.clear_notifications();
-        }
-        // Always drain: cheap, and a missed notification must not leave a command unread.
-        let mut fresh_cmd = None;
-        while let Ok(Some(c)) = cmd_sub.next() {
-            fresh_cmd = Some(c);
-        }
-        if let Some(c) = fresh_cmd {
-            newest = Some(c);
-            pending = true;
-            sample_unsent = true;
-        }
-        // Receive every waiting datagram; keep the newest valid HighState.
+        self.health.mirror(&self.link.stats);
+    }
+
+    /// Sends one datagram and tells the schedule when it left; returns that time.
+    fn send(&mut self, s: &mut Schedule, out: &Outgoing) -> u64 {
+        // A failure is counted in the link stats (`send_errors`); its value is not needed further.
+        let _ = self.link.send(out);
+        let t_sent = mono_ns();
+        s.sent(t_sent);
+        t_sent
+    }
+
+    /// Receives every waiting datagram, keeps the newest valid HighState; true when one came.
+    fn receive(&mut self) -> bool {
         let mut got_state = false;
         loop {
-            match link.socket.recv_from(&mut rx_buf) {
-                Ok((len, from)) => {
-                    let rx = classify(from, link.robot, &rx_buf[..len.min(rx_buf.len())]);
-                    link.stats.count(&rx, mono_ns());
+            match self.link.recv(&mut self.rx_buf) {
+                Ok(Some(rx)) => {
                     if let Rx::Valid(s, _) = rx {
-                        last_state = Some(s);
+                        self.last_state = Some(s);
                         got_state = true;
                     }
                 }
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
-                Err(_) => {
-                    link.stats.malformed += 1;
-                    break;
-                }
+                Ok(None) | Err(_) => return got_state,
             }
-        }
-
-        let now = mono_ns();
-        let d = decide(newest.as_ref(), now, timeout_ns);
-        let is_walk = matches!(d, Decision::Walk { .. });
-        if is_walk != walking {
-            pending = true;
-        }
-        let immediate = pending && now >= last_send + MIN_SEND_GAP_NS;
-        if deadline.is_some() || immediate {
-            walking = is_walk;
-            let t_sent = link.send(&builder, &d);
-            last_send = t_sent;
-            if let (Some(rec), Some(dl)) = (recorder.as_mut(), deadline) {
-                rec.periodic_send(dl, t_sent);
-            }
-            // This datagram carries a command sample not sent before: its latency counts.
-            if let (Some(rec), true, Some(c)) = (recorder.as_mut(), sample_unsent, newest.as_ref()) {
-                rec.command_send(c.t_computed_ns, t_sent);
-            }
-            pending = false;
-            sample_unsent = false;
-            log.decision(&d, now);
-        }
-
-        let lost = link.stats.link_lost(now, link_timeout_ns);
-        log.link(lost, now, &link.stats, sd);
-        if got_state || now >= last_publish + STATE_HEARTBEAT_NS {
-            state_seq += 1;
-            let sample = robot_state(last_state.as_ref(), &link.stats, state_seq, now, lost);
-            if let Err(e) = state_pub.publish(sample) {
-                log.publish_error(&e, now);
-            }
-            last_publish = now;
-        }
-        if now >= log.next_summary {
-            log.summary(&link.stats, now, log_interval_ns);
         }
     }
-
-    // Shutdown: zero velocity on the send grid for at least shutdown_zero_s, then return.
-    let stop_at = mono_ns();
-    let end = stop_at + (cfg.shutdown_zero_s * 1e9) as u64;
-    sd.stopping();
-    sd.status("stopping: sending zero velocity");
-    info!(seconds = cfg.shutdown_zero_s, "stopping: sending zero velocity");
-    let zero = Decision::Zero(ZeroReason::Shutdown);
-    link.send(&builder, &zero);
-    loop {
-        let [tick] = poll([timer.fd()], Some(period * 2));
-        if tick {
-            timer.take_expirations();
-        }
-        let t = link.send(&builder, &zero);
-        pacer.tick(sd, t);
-        if t >= end {
-            break;
-        }
-    }
-    info!(sent = link.stats.sent, received = link.stats.received, "bridge stopped");
-    Ok(RunSummary { stats: link.stats, measure: recorder.map(|r| r.report()) })
 }
 
 /// The socket towards the robot, with its counters and a reusable send buffer.
@@ -275,109 +275,35 @@ struct Link {
 }
 
 impl Link {
-    /// Encodes and sends one HighCmd; returns the monotonic time right after `send_to`.
-    fn send(&mut self, builder: &CmdBuilder, d: &Decision) -> u64 {
-        builder.encode(d, &mut self.buf);
+    /// Encodes and sends one HighCmd, counting it as sent or as a send error.
+    fn send(&mut self, out: &Outgoing) -> Result<(), LoopFault> {
+        out.encode(&mut self.buf);
         match self.socket.send_to(&self.buf, self.robot) {
-            Ok(_) => self.stats.sent += 1,
-            Err(_) => self.stats.send_errors += 1,
-        }
-        mono_ns()
-    }
-}
-
-/// Rate-limited logging state: problems are summarised per interval, never logged per packet.
-struct LogState {
-    next_summary: u64,
-    last: LinkStats,
-    decision: Option<Option<ZeroReason>>,
-    next_transition_log: u64,
-    suppressed_transitions: u64,
-    lost: Option<bool>,
-    next_publish_error_log: u64,
-}
-
-impl LogState {
-    fn new(now: u64) -> Self {
-        Self {
-            next_summary: now + 1_000_000_000,
-            last: LinkStats::default(),
-            decision: None,
-            next_transition_log: 0,
-            suppressed_transitions: 0,
-            lost: None,
-            next_publish_error_log: 0,
+            Ok(_) => {
+                self.stats.sent += 1;
+                Ok(())
+            }
+            Err(e) => {
+                self.stats.send_errors += 1;
+                Err(LoopFault::send(&e))
+            }
         }
     }
 
-    fn decision(&mut self, d: &Decision, now: u64) {
-        let kind = match d {
-            Decision::Walk { .. } => None,
-            Decision::Zero(r) => Some(*r),
-        };
-        if self.decision == Some(kind) {
-            return;
+    /// Receives and classifies one waiting datagram, counting it (a receive failure counts as
+    /// malformed); `None` when nothing is waiting.
+    fn recv(&mut self, buf: &mut [u8]) -> Result<Option<Rx>, LoopFault> {
+        match self.socket.recv_from(buf) {
+            Ok((len, from)) => {
+                let rx = classify(from, self.robot, &buf[..len.min(buf.len())]);
+                self.stats.count(&rx, mono_ns());
+                Ok(Some(rx))
+            }
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
+            Err(e) => {
+                self.stats.malformed += 1;
+                Err(LoopFault::receive(&e))
+            }
         }
-        self.decision = Some(kind);
-        if now < self.next_transition_log {
-            self.suppressed_transitions += 1;
-            return;
-        }
-        let suppressed = std::mem::take(&mut self.suppressed_transitions);
-        match kind {
-            None => info!(suppressed, "commands fresh: walking"),
-            Some(r) => info!(reason = r.name(), suppressed, "zero velocity"),
-        }
-        self.next_transition_log = now + TRANSITION_LOG_NS;
-    }
-
-    fn link(&mut self, lost: bool, now: u64, s: &LinkStats, sd: &SdNotify) {
-        if self.lost == Some(lost) {
-            return;
-        }
-        match (self.lost, lost) {
-            (None, true) => {}
-            (_, false) => sd.status("robot link up"),
-            (Some(_), true) => sd.status("robot link lost"),
-        }
-        // The first "lost" at start-up is expected until the robot answers; say it once at debug.
-        match (self.lost, lost) {
-            (None, true) => debug!("no HighState yet"),
-            (_, false) => info!(received = s.received, "robot link up"),
-            (Some(false), true) => warn!(age_ms = (now - s.last_rx_ns) / 1_000_000, "robot link lost"),
-            (Some(true), true) => {}
-        }
-        self.lost = Some(lost);
-    }
-
-    fn publish_error(&mut self, e: &IpcError, now: u64) {
-        if now >= self.next_publish_error_log {
-            warn!(error = %e, "cannot publish RobotState");
-            self.next_publish_error_log = now + TRANSITION_LOG_NS;
-        }
-    }
-
-    fn summary(&mut self, s: &LinkStats, now: u64, interval: u64) {
-        let l = &self.last;
-        let (crc, mal, src, serr, over) = (
-            s.crc_errors - l.crc_errors,
-            s.malformed - l.malformed,
-            s.wrong_source - l.wrong_source,
-            s.send_errors - l.send_errors,
-            s.overruns - l.overruns,
-        );
-        if crc + mal + src + serr + over > 0 {
-            warn!(
-                crc_errors = crc,
-                malformed = mal,
-                wrong_source = src,
-                send_errors = serr,
-                overruns = over,
-                "link problems since the last summary (datagrams dropped)"
-            );
-        }
-        debug!(sent = s.sent, received = s.received, "link counters");
-        self.last = *s;
-        self.next_summary = now + interval;
     }
 }
