@@ -3,7 +3,7 @@
 //! command arrives), falls back to zero velocity whenever the command is missing, stale, expired or a
 //! hold, and publishes the robot's HighState as [`obqac_ipc::RobotState`].
 //!
-//! Layout of the loop: [`schedule`] decides (pure: time in, plan out), [`run`] is the I/O shell that
+//! Layout of the loop: [`schedule`] decides (pure: time in, plan out), [`run`](mod@run) is the I/O shell that
 //! reads the clock, the socket and iceoryx2 and carries the plan out, [`health`] is what the loop
 //! reports in atomics, and [`monitor`] is the non-real-time thread that turns that into log lines.
 

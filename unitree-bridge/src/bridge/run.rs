@@ -2,7 +2,7 @@
 //! notification or a datagram, whichever comes first. Each wake-up it reads the clock, takes the
 //! newest command sample and every waiting datagram, lets the pure [`Schedule`] decide, and carries
 //! the decision out: send the HighCmd, publish `RobotState`, update the shared [`Health`]. It logs
-//! nothing and formats nothing while running: the [`monitor`](super::monitor) thread does, from
+//! nothing and formats nothing while running: the [`monitor`] thread does, from
 //! [`Health`]. Nothing in the loop allocates or blocks except `ppoll`.
 
 use std::io;

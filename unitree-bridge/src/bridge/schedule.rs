@@ -1,4 +1,4 @@
-//! The bridge loop's decisions as a pure state machine, fed by the I/O shell ([`super::run`]) once
+//! The bridge loop's decisions as a pure state machine, fed by the I/O shell ([`super::run`](mod@super::run)) once
 //! per wake-up. Given the time, what arrived since the previous step (send-timer expirations, the
 //! newest command sample, whether a valid HighState came and when the newest did), it decides
 //! whether a HighCmd goes out now and which one (and, when it is zero, why: [`ZeroReason`]),

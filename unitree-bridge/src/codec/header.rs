@@ -4,7 +4,7 @@
 //!
 //! Contract: [`Header::parse`] takes any byte slice and returns a typed [`DecodeError`] instead of
 //! panicking; [`Header::emit`] writes all [`HEADER_LEN`] bytes of its buffer. The CRC trailer is
-//! not part of the header (see [`super::check_frame`] and [`super::seal`]).
+//! not part of the header (`check_frame` and `seal` in the codec module handle it).
 
 #![forbid(unsafe_code)]
 
@@ -25,9 +25,9 @@ pub mod field {
     pub const LEVEL_FLAG: usize = 2;
     /// `frameReserve`.
     pub const FRAME_RESERVE: usize = 3;
-    /// `SN`, u32[2].
+    /// `SN`, `u32[2]`.
     pub const SN: Range<usize> = 4..12;
-    /// `version`, u32[2].
+    /// `version`, `u32[2]`.
     pub const VERSION: Range<usize> = 12..20;
     /// `bandWidth`, u16.
     pub const BAND_WIDTH: Range<usize> = 20..22;
