@@ -11,7 +11,7 @@ use obqac_ipc::{
     ControllerState, RobotState, TopicPublisher, TopicSubscriber, VelocityCommand, create_node, mono_ns,
 };
 use obqac_unitree::codec::high_state::field;
-use obqac_unitree::codec::{HighCmd, HighState, WireCrc};
+use obqac_unitree::codec::{Header, HighCmd, HighState, WireCrc};
 
 const MS: u64 = 1_000_000;
 
@@ -28,7 +28,7 @@ fn command(seq: u64, u: [f64; 4], valid_ms: u64) -> VelocityCommand {
 }
 
 fn robot_state(height: f32) -> HighState {
-    HighState { level_flag: 0xEE, mode: 2, body_height: height, ..HighState::default() }
+    HighState { header: Header::high_level(), mode: 2, body_height: height, ..HighState::default() }
 }
 
 /// Starts a bridge towards `robot` and returns it with its address as seen from the robot.
@@ -40,6 +40,29 @@ fn bridge_for(stack: &Stack, robot: &FakeRobotSocket, extra: &[&str]) -> (common
     let (_, _, from, _) = robot.recv_cmd().expect("no HighCmd from the bridge");
     assert_eq!(from, bridge.addr, "the bridge sends from its bound address");
     (bridge, from)
+}
+
+/// Waits, without a fixed sleep, until the bridge acts on `publisher`'s samples: publishes a
+/// short-lived marker command every 2 ms until the robot sees it on the wire, then waits until the
+/// marker has expired and the bridge is back to zero velocity, and drains what is queued. The bridge
+/// is then in the state it starts in (zero velocity, nothing fresh), with this publisher connected.
+fn wait_until_the_bridge_hears(publisher: &TopicPublisher<VelocityCommand>, robot: &FakeRobotSocket) {
+    const MARKER: f32 = 0.0625; // exact in f32, used by no test
+    const MARKER_VALID_MS: u64 = 20; // shorter than every command timeout used here
+    let mut last_publish: Option<Instant> = None;
+    wait_for(Duration::from_secs(5), || {
+        if last_publish.is_none_or(|t| t.elapsed() >= Duration::from_millis(2)) {
+            publisher.publish(command(0, [0.0, MARKER as f64, 0.0, 0.0], MARKER_VALID_MS)).unwrap();
+            last_publish = Some(Instant::now());
+        }
+        robot.recv_cmd().filter(|(c, ..)| c.velocity[0] == MARKER)
+    })
+    .expect("the bridge never sent the marker command: its subscriber is not connected");
+    // Datagrams arrive in send order: the first zero after a marker comes after the newest marker
+    // expired, and nothing is published any more.
+    wait_for(Duration::from_secs(1), || robot.recv_cmd().filter(|(c, ..)| is_zero(c)))
+        .expect("the marker command never expired");
+    robot.drain();
 }
 
 /// Sends `n` copies of a datagram.
@@ -60,7 +83,10 @@ fn zero_velocity_until_the_first_command_at_the_configured_rate() {
     while start.elapsed() < Duration::from_millis(300) {
         let (c, crc, _, _) = robot.recv_cmd().unwrap();
         assert!(is_zero(&c), "moving without a command: {c:?}");
-        assert_eq!((c.mode, c.gait_type, c.level_flag, crc, c.bms.off), (2, 1, 0xEE, WireCrc::Plain, 0));
+        assert_eq!(
+            (c.mode, c.gait_type, c.header.level_flag, crc, c.bms.off),
+            (2, 1, 0xEE, WireCrc::Plain, 0)
+        );
         n += 1;
     }
     // 500 Hz for 0.3 s is 150 datagrams; allow for a loaded machine but not for a slow loop.
@@ -81,8 +107,7 @@ fn a_new_command_is_sent_at_once_and_hold_or_expiry_zeroes_at_once() {
     let (_bridge, _) = bridge_for(&stack, &robot, &[]);
     let node = create_node(&stack.ipc, "test_immediate").unwrap();
     let publisher = TopicPublisher::new(&node, VELOCITY_COMMAND).unwrap();
-    // Let the subscriber connect.
-    std::thread::sleep(Duration::from_millis(60));
+    wait_until_the_bridge_hears(&publisher, &robot);
     let first = |robot: &FakeRobotSocket, pred: &dyn Fn(&HighCmd) -> bool| -> u64 {
         let t0 = Instant::now();
         loop {
@@ -94,6 +119,7 @@ fn a_new_command_is_sent_at_once_and_hold_or_expiry_zeroes_at_once() {
         }
     };
     for (i, v) in [0.1f32, 0.2, 0.3, 0.4, 0.5].into_iter().enumerate() {
+        // Not a wait for anything: moves each sample to another phase of the 20 ms send grid.
         std::thread::sleep(Duration::from_millis(3 + 3 * i as u64));
         robot.drain();
         let t_pub = realtime_ns();
@@ -125,8 +151,7 @@ fn a_stale_command_is_zeroed_within_the_command_timeout_plus_two_periods() {
     let (_bridge, _) = bridge_for(&stack, &robot, &[]);
     let node = create_node(&stack.ipc, "test_stale").unwrap();
     let publisher = TopicPublisher::new(&node, VELOCITY_COMMAND).unwrap();
-    std::thread::sleep(Duration::from_millis(50));
-    robot.drain();
+    wait_until_the_bridge_hears(&publisher, &robot);
     let t_cmd = realtime_ns();
     publisher.publish(command(1, [0.2, 0.5, -0.1, 0.0], 10_000)).unwrap();
     let mut walked = 0;
