@@ -41,6 +41,8 @@ enum Command {
 enum ConfigCommand {
     /// Validate every section of a configuration file.
     Check(cli::config_check::ConfigCheckArgs),
+    /// Every key's default, allowed values, reload behaviour and meaning.
+    Keys(cli::config_keys::ConfigKeysArgs),
 }
 
 fn main() -> ExitCode {
@@ -55,6 +57,7 @@ fn main() -> ExitCode {
         Command::Report(a) => cli::report::run(a),
         Command::Replay(a) => cli::replay::run(a),
         Command::Config(ConfigCommand::Check(a)) => cli::config_check::run(a),
+        Command::Config(ConfigCommand::Keys(a)) => cli::config_keys::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

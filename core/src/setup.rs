@@ -392,7 +392,13 @@ pub const CONTROLLER_KEYS: Keys = Keys {
             "Controller kind: \"obqac\" (the paper's controller), \"nmpc\" (nonlinear MPC), \"inmpc\" (nonlinear MPC with integral action) or \"lqr\" (LTV LQR)",
         ),
         key("period_s", Some("0.05"), Allowed::closed(0.001, 1.0), Apply::Restart, "Sampling period Ts, s"),
-        key("core", None, Allowed::int(0, 1023), Apply::Restart, "CPU core the loop thread is pinned to"),
+        key(
+            "core",
+            None,
+            Allowed::int(0, 1023),
+            Apply::Restart,
+            "CPU core the loop thread is pinned to (absent: not pinned)",
+        ),
         key(
             "priority",
             Some("80"),
@@ -405,7 +411,7 @@ pub const CONTROLLER_KEYS: Keys = Keys {
             None,
             Allowed::Rule("a finite number in (0, period_s]"),
             Apply::Reload,
-            "Compute budget per cycle, s",
+            "Compute budget per cycle, s (absent: period_s / 2)",
         ),
         key(
             "max_lateness_s",
@@ -498,14 +504,14 @@ pub const CONTROLLER_KEYS: Keys = Keys {
             None,
             Allowed::positive(1.0),
             Apply::Reload,
-            "A command is valid this long after it was computed, s",
+            "A command is valid this long after it was computed, s (absent: 2 * period_s)",
         ),
         key(
             "max_stall_s",
             None,
             Allowed::Rule("a finite number in [max_lateness_s, 10]"),
             Apply::Reload,
-            "A gap between two cycles longer than one period plus this (the loop was stopped, swapped out or frozen) latches a \"stall\" hold that only `obqac ctl resume` leaves, s",
+            "A gap between two cycles longer than one period plus this (the loop was stopped, swapped out or frozen) latches a \"stall\" hold that only `obqac ctl resume` leaves, s (absent: the longest freshness limit of the inputs the pose uses)",
         ),
         key(
             "debug_extra_compute_s",
@@ -577,7 +583,7 @@ pub const OBQAC_KEYS: Keys = Keys {
             None,
             Allowed::Rule("a symmetric positive definite 4x4 matrix"),
             Apply::Reload,
-            "Full 4x4 QP weight, row-major; must be symmetric positive definite (absent: diag(w_diag))",
+            "Full 4x4 QP weight, row-major (absent: diag(w_diag))",
         ),
         key(
             "solver",

@@ -2,10 +2,16 @@
 //! the daemon's sections, the controller, the reference and the scratch buffers. Built once at
 //! start-up and again on every reload, then handed to the loop whole.
 
-use obqac_ipc::config::{ConfigError, ConfigFile, IpcConfig, check_range};
+use obqac_core::config::schema::Keys;
+use obqac_core::control::lqr::LQR_KEYS;
+use obqac_core::control::mpc::inmpc::INMPC_KEYS;
+use obqac_core::control::mpc::nmpc::NMPC_KEYS;
+use obqac_core::path::PATH_KEYS;
+use obqac_core::setup::{CONTROLLER_KEYS, LIMITS_KEYS, OBQAC_KEYS};
+use obqac_ipc::config::{ConfigError, ConfigFile, IPC_KEYS, IpcConfig, check_range};
 
 use super::pose::PoseConfig;
-use super::recorder::RecorderConfig;
+use super::recorder::{RECORDER_KEYS, RecorderConfig};
 use super::state_machine::StateConfig;
 use obqac_core::control::{BuildError, Controller, ControllerSpec};
 use obqac_core::model::State;
@@ -72,58 +78,55 @@ impl DaemonConfig {
         &self.setup.controller
     }
 
-    /// Keys that differ between `self` (running) and `new` but only take effect after a restart.
-    pub fn restart_only_changes(&self, new: &DaemonConfig) -> Vec<&'static str> {
-        let (a, b) = (self.controller(), new.controller());
-        let mut keys = Vec::new();
-        if self.ipc != new.ipc {
-            keys.push("ipc.prefix");
+    /// The running value of `section.key` (`None`: absent, e.g. `controller.core` unpinned).
+    fn value_of(&self, section: &str, key: &str) -> Option<toml::Value> {
+        let table = match section {
+            "ipc" => toml::Value::try_from(&self.ipc),
+            "controller" => toml::Value::try_from(self.controller()),
+            "recorder" => toml::Value::try_from(&self.recorder),
+            _ => return None,
         }
-        if a.period_s != b.period_s {
-            keys.push("controller.period_s");
-        }
-        if a.core != b.core {
-            keys.push("controller.core");
-        }
-        if a.priority != b.priority {
-            keys.push("controller.priority");
-        }
-        if self.recorder.dir != new.recorder.dir {
-            keys.push("recorder.dir");
-        }
-        if self.recorder.enabled != new.recorder.enabled {
-            keys.push("recorder.enabled");
-        }
-        if self.recorder.max_file_mb != new.recorder.max_file_mb {
-            keys.push("recorder.max_file_mb");
-        }
-        if self.recorder.csv != new.recorder.csv {
-            keys.push("recorder.csv");
-        }
-        keys
+        .ok()?;
+        table.get(key).cloned()
+    }
+
+    /// The declared restart-only keys (`section.key`) whose value differs between `self`
+    /// (running) and `new`: they take effect only after a restart.
+    pub fn restart_only_changes(&self, new: &DaemonConfig) -> Vec<String> {
+        restart_only_keys()
+            .filter(|(s, k)| self.value_of(s, k) != new.value_of(s, k))
+            .map(|(s, k)| format!("{s}.{k}"))
+            .collect()
     }
 
     /// Overwrites the restart-only keys of `file` with the running values (so that a reload
     /// applies everything else and the running loop keeps its period, core, prefix, recorder).
     pub fn pin_restart_only(&self, file: &mut ConfigFile) {
-        let c = self.controller();
-        file.set("ipc", "prefix", self.ipc.prefix.clone());
-        file.set("controller", "period_s", c.period_s);
-        match c.core {
-            Some(core) => file.set("controller", "core", core as i64),
-            None => {
-                if file.get("controller", "core").is_some() {
-                    file.remove("controller", "core");
-                }
+        for (section, key) in restart_only_keys() {
+            match self.value_of(section, key) {
+                Some(v) => file.set(section, key, v),
+                None => file.remove(section, key),
             }
         }
-        file.set("controller", "priority", c.priority as i64);
-        let r = &self.recorder;
-        file.set("recorder", "dir", r.dir.display().to_string());
-        file.set("recorder", "enabled", r.enabled);
-        file.set("recorder", "max_file_mb", r.max_file_mb);
-        file.set("recorder", "csv", r.csv);
     }
+}
+
+/// The sections `obqac-controller` reads, as declared.
+pub const DAEMON_SECTIONS: [&Keys; 9] = [
+    &IPC_KEYS,
+    &CONTROLLER_KEYS,
+    &PATH_KEYS,
+    &LIMITS_KEYS,
+    &OBQAC_KEYS,
+    &NMPC_KEYS,
+    &INMPC_KEYS,
+    &LQR_KEYS,
+    &RECORDER_KEYS,
+];
+
+/// `(section, key)` of every declared restart-only key of the daemon's sections.
+fn restart_only_keys() -> impl Iterator<Item = (&'static str, &'static str)> {
+    DAEMON_SECTIONS.into_iter().flat_map(|keys| keys.restart_only().map(|k| (keys.section, k.name)))
 }
 
 /// A configuration ready for the loop.

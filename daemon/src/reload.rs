@@ -18,7 +18,7 @@ pub struct Reloaded {
     /// Ready for the loop.
     pub prepared: Box<Prepared>,
     /// Changed keys that only take effect after a restart (their running values were kept).
-    pub restart_only: Vec<&'static str>,
+    pub restart_only: Vec<String>,
 }
 
 /// Reads `path`, validates it completely and builds the next configuration; the restart-only keys

@@ -3,12 +3,12 @@
 //! module adds the `[ipc]` section.
 
 use obqac_core::config::schema::{Allowed, Apply, Keys, key};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 pub use obqac_core::config::*;
 
 /// `[ipc]`: how the processes of one stack find each other.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IpcConfig {
     /// iceoryx2 file prefix: stacks with different prefixes never see each other.

@@ -6,17 +6,27 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS};
+use obqac_core::config::schema::Keys;
+use obqac_core::control::ControllerSpec;
+use obqac_core::control::lqr::{LQR_KEYS, LqrConfig};
+use obqac_core::control::mpc::inmpc::INMPC_KEYS;
+use obqac_core::control::mpc::nmpc::NMPC_KEYS;
+use obqac_core::control::mpc::{InmpcConfig, NmpcConfig};
+use obqac_core::path::{PATH_KEYS, PathConfig};
+use obqac_core::setup::{
+    CONTROLLER_KEYS, ControllerConfig, ControllerKind, LIMITS_KEYS, LimitsConfig, OBQAC_KEYS, ObqacConfig,
+};
+use obqac_core::sim::config::SIM_KEYS;
+use obqac_daemon::prepared::{Prepared, lever_arm};
+use obqac_daemon::recorder::{RECORDER_KEYS, RecorderConfig};
+use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS, Validate};
 use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig};
+use obqac_sensors::config_keys as keys;
 use obqac_unitree::bridge::BridgeConfig;
+use obqac_unitree::config_keys as bridge_keys;
 use obqac_unitree::fake_go1::FakeGo1Config;
 
 use super::CliError;
-use obqac_core::control::ControllerSpec;
-use obqac_core::path::PathConfig;
-use obqac_core::setup::{ControllerConfig, ControllerKind, LimitsConfig};
-use obqac_daemon::prepared::{Prepared, lever_arm};
-use obqac_daemon::recorder::RecorderConfig;
 
 /// Arguments of `obqac config check`.
 #[derive(Args, Debug, Clone)]
@@ -25,42 +35,77 @@ pub struct ConfigCheckArgs {
     pub file: PathBuf,
 }
 
-/// Checks one section: `None` when the file does not have it.
-fn check_section(file: &ConfigFile, name: &str) -> Option<Result<String, String>> {
-    if !file.has(name) {
-        return None;
-    }
-    let e = |r: Result<(), String>| r.map(|_| "ok".to_string());
-    let owned =
-        |r: Result<(), obqac_ipc::ConfigError>| r.map(|_| "ok".to_string()).map_err(|e| e.to_string());
-    Some(match name {
-        "ipc" => e(file.section::<IpcConfig>(name).map(drop).map_err(|e| e.to_string())),
-        "controller" => e(file.section::<ControllerConfig>(name).map(drop).map_err(|e| e.to_string())),
-        "path" => e(file
+/// Every section's key declarations, in [`SECTIONS`] order: what `obqac config keys` prints and
+/// what the documented example is held to.
+pub const DECLARATIONS: [&Keys; 15] = [
+    &obqac_ipc::config::IPC_KEYS,
+    &CONTROLLER_KEYS,
+    &PATH_KEYS,
+    &LIMITS_KEYS,
+    &OBQAC_KEYS,
+    &NMPC_KEYS,
+    &INMPC_KEYS,
+    &LQR_KEYS,
+    &SIM_KEYS,
+    &keys::GPS_KEYS,
+    &keys::IMU_KEYS,
+    &bridge_keys::BRIDGE_KEYS,
+    &bridge_keys::FAKE_GO1_KEYS,
+    &keys::FAKE_SENSORS_KEYS,
+    &RECORDER_KEYS,
+];
+
+/// The declarations of section `name`.
+pub fn declarations(name: &str) -> Option<&'static Keys> {
+    DECLARATIONS.iter().copied().find(|k| k.section == name)
+}
+
+/// Reads section `name` into its type (defaults where absent) and validates it; `Debug` text of
+/// the value, or the problem.
+fn parsed<T>(file: &ConfigFile, name: &str) -> Result<String, String>
+where
+    T: serde::de::DeserializeOwned + Default + Validate + std::fmt::Debug,
+{
+    file.section::<T>(name).map(|v| format!("{v:?}")).map_err(|e| e.to_string())
+}
+
+/// Section `name` of `file` as its owner reads it (the `Debug` text of the value, defaults where
+/// the file is silent), or the problem; the owner's extra checks included.
+pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
+    let also = |r: Result<String, String>, extra: Result<(), String>| r.and_then(|v| extra.map(|()| v));
+    match name {
+        "ipc" => parsed::<IpcConfig>(file, name),
+        "controller" => parsed::<ControllerConfig>(file, name),
+        "path" => file
             .section::<PathConfig>(name)
             .map_err(|e| e.to_string())
-            .and_then(|p| p.reference(0.05, 1).map(drop).map_err(|e| e.to_string()))),
-        "limits" => e(file.section::<LimitsConfig>(name).map(drop).map_err(|e| e.to_string())),
+            .and_then(|p| p.reference(0.05, 1).map(|_| format!("{p:?}")).map_err(|e| e.to_string())),
+        "limits" => parsed::<LimitsConfig>(file, name),
         "obqac" | "nmpc" | "inmpc" | "lqr" => {
-            let kind = match name {
-                "obqac" => ControllerKind::Obqac,
-                "nmpc" => ControllerKind::Nmpc,
-                "inmpc" => ControllerKind::Inmpc,
-                _ => ControllerKind::Lqr,
+            let kind = ControllerKind::from_name(name).expect("a controller section");
+            let text = match kind {
+                ControllerKind::Obqac => parsed::<ObqacConfig>(file, name),
+                ControllerKind::Nmpc => parsed::<NmpcConfig>(file, name),
+                ControllerKind::Inmpc => parsed::<InmpcConfig>(file, name),
+                ControllerKind::Lqr => parsed::<LqrConfig>(file, name),
             };
-            e(ControllerSpec::from_config(kind, file, None).map(drop).map_err(|e| e.to_string()))
+            also(text, ControllerSpec::from_config(kind, file, None).map(drop).map_err(|e| e.to_string()))
         }
-        "sim" => e(file.section::<obqac_core::sim::SimConfig>(name).map(drop).map_err(|e| e.to_string())),
-        "recorder" => e(file.section::<RecorderConfig>(name).map(drop).map_err(|e| e.to_string())),
-        "bridge" => owned(file.section::<BridgeConfig>(name).map(drop)),
-        "fake_go1" => owned(file.section::<FakeGo1Config>(name).map(drop)),
+        "sim" => parsed::<obqac_core::sim::SimConfig>(file, name),
+        "recorder" => parsed::<RecorderConfig>(file, name),
+        "bridge" => parsed::<BridgeConfig>(file, name),
+        "fake_go1" => parsed::<FakeGo1Config>(file, name),
         // The controller reads the antenna lever arm from [gps] too: check its view as well.
-        "gps" => owned(file.section::<GpsConfig>(name).map(drop))
-            .and_then(|_| e(lever_arm(file).map(drop).map_err(|e| e.to_string()))),
-        "imu" => owned(file.section::<ImuConfig>(name).map(drop)),
-        "fake_sensors" => owned(file.section::<FakeSensorsConfig>(name).map(drop)),
+        "gps" => also(parsed::<GpsConfig>(file, name), lever_arm(file).map(drop).map_err(|e| e.to_string())),
+        "imu" => parsed::<ImuConfig>(file, name),
+        "fake_sensors" => parsed::<FakeSensorsConfig>(file, name),
         other => Err(format!("section [{other}] has no validator in obqac")),
-    })
+    }
+}
+
+/// Checks one section: `None` when the file does not have it.
+fn check_section(file: &ConfigFile, name: &str) -> Option<Result<String, String>> {
+    file.has(name).then(|| read_section(file, name).map(|_| "ok".to_string()))
 }
 
 /// Runs `obqac config check`.

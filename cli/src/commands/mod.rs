@@ -2,6 +2,7 @@
 
 pub mod compare;
 pub mod config_check;
+pub mod config_keys;
 pub mod ctl;
 pub mod demo;
 pub mod output;

@@ -145,7 +145,7 @@ pub const INMPC_KEYS: Keys = Keys {
             None,
             Allowed::positive(1e6),
             Apply::Reload,
-            "Anti-windup clamp on each integral state, m s",
+            "Anti-windup clamp on each integral state, m s (absent: no clamp, as the authors)",
         ),
         key("scheme", Some("\"rti\""), Allowed::OneOf(&["rti", "sqp"]), Apply::Reload, "\"rti\" or \"sqp\""),
         key(
