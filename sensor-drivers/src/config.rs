@@ -1,9 +1,10 @@
 //! The `[gps]`, `[imu]` and `[fake_sensors]` sections. Every key is listed with its default and
 //! range in the README; `deny_unknown_fields` turns a typo into an error naming the key.
 
+use crate::config_keys::{FAKE_SENSORS_KEYS, GPS_KEYS, IMU_KEYS};
 use std::path::PathBuf;
 
-use obqac_ipc::config::{ConfigError, Validate, check_int, check_positive, check_range};
+use obqac_ipc::config::{ConfigError, Validate, check_int, check_range};
 use serde::Deserialize;
 
 use crate::geodesy::Datum;
@@ -122,9 +123,9 @@ impl Validate for GpsConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         check_path("gps.device", &self.device)?;
         check_baud("gps.baud", self.baud)?;
-        check_range("gps.datum_lat_deg", self.datum_lat_deg, -90.0, 90.0)?;
-        check_range("gps.datum_lon_deg", self.datum_lon_deg, -180.0, 180.0)?;
-        check_range("gps.datum_height_m", self.datum_height_m, -1000.0, 10000.0)?;
+        GPS_KEYS.number("datum_lat_deg", self.datum_lat_deg)?;
+        GPS_KEYS.number("datum_lon_deg", self.datum_lon_deg)?;
+        GPS_KEYS.number("datum_height_m", self.datum_height_m)?;
         check_lever_arm("gps.antenna_lever_arm_m", self.antenna_lever_arm_m)?;
         if !matches!(self.min_quality, 1..=5 | 9) {
             return Err(ConfigError::invalid(
@@ -133,10 +134,10 @@ impl Validate for GpsConfig {
                 "must be a GGA fix quality of 1, 2, 3, 4, 5 or 9",
             ));
         }
-        check_positive("gps.max_correction_age_s", self.max_correction_age_s, 3600.0)?;
-        check_positive("gps.gst_max_age_s", self.gst_max_age_s, 60.0)?;
-        check_range("gps.status_period_s", self.status_period_s, 0.05, 60.0)?;
-        check_range("gps.reopen_min_s", self.reopen_min_s, 0.01, 10.0)?;
+        GPS_KEYS.number("max_correction_age_s", self.max_correction_age_s)?;
+        GPS_KEYS.number("gst_max_age_s", self.gst_max_age_s)?;
+        GPS_KEYS.number("status_period_s", self.status_period_s)?;
+        GPS_KEYS.number("reopen_min_s", self.reopen_min_s)?;
         check_range("gps.reopen_max_s", self.reopen_max_s, self.reopen_min_s, 60.0)?;
         Ok(())
     }
@@ -211,7 +212,7 @@ impl Validate for ImuConfig {
             core::f64::consts::PI,
         )?;
         check_int("imu.device_port", self.device_port as i64, 1, 2)?;
-        check_int("imu.binary_rate_divisor", self.binary_rate_divisor as i64, 1, 800)?;
+        IMU_KEYS.integer("binary_rate_divisor", self.binary_rate_divisor as i64)?;
         // Only fields with a known size and none the decoder would have to skip blindly.
         let known = 0x7FFF;
         if self.binary_common_fields == 0 || self.binary_common_fields & !known != 0 {
@@ -221,9 +222,9 @@ impl Validate for ImuConfig {
                 "must be a non-zero Common-group mask within 0x7fff",
             ));
         }
-        check_positive("imu.reply_timeout_s", self.reply_timeout_s, 10.0)?;
-        check_range("imu.status_period_s", self.status_period_s, 0.05, 60.0)?;
-        check_range("imu.reopen_min_s", self.reopen_min_s, 0.01, 10.0)?;
+        IMU_KEYS.number("reply_timeout_s", self.reply_timeout_s)?;
+        IMU_KEYS.number("status_period_s", self.status_period_s)?;
+        IMU_KEYS.number("reopen_min_s", self.reopen_min_s)?;
         check_range("imu.reopen_max_s", self.reopen_max_s, self.reopen_min_s, 60.0)?;
         Ok(())
     }
@@ -386,8 +387,8 @@ impl Validate for FakeSensorsConfig {
         let k = |s: &str| format!("fake_sensors.{s}");
         check_path(&k("gps_link"), &self.gps_link)?;
         check_path(&k("imu_link"), &self.imu_link)?;
-        check_range(&k("gps_rate_hz"), self.gps_rate_hz, 0.1, 50.0)?;
-        check_range(&k("imu_rate_hz"), self.imu_rate_hz, 1.0, 800.0)?;
+        FAKE_SENSORS_KEYS.number("gps_rate_hz", self.gps_rate_hz)?;
+        FAKE_SENSORS_KEYS.number("imu_rate_hz", self.imu_rate_hz)?;
         if self.imu_binary_fields == 0 || self.imu_binary_fields & !0x7FFF != 0 {
             return Err(ConfigError::invalid(
                 k("imu_binary_fields"),
@@ -395,21 +396,21 @@ impl Validate for FakeSensorsConfig {
                 "non-zero, within 0x7fff",
             ));
         }
-        check_positive(&k("ground_truth_timeout_s"), self.ground_truth_timeout_s, 60.0)?;
+        FAKE_SENSORS_KEYS.number("ground_truth_timeout_s", self.ground_truth_timeout_s)?;
         for (i, v) in self.start_pose.iter().enumerate() {
             check_range(&format!("{}[{i}]", k("start_pose")), *v, -1e6, 1e6)?;
         }
-        check_range(&k("speed_mps"), self.speed_mps, 0.0, 10.0)?;
-        check_positive(&k("circle_radius_m"), self.circle_radius_m, 1e4)?;
+        FAKE_SENSORS_KEYS.number("speed_mps", self.speed_mps)?;
+        FAKE_SENSORS_KEYS.number("circle_radius_m", self.circle_radius_m)?;
         for (i, v) in self.gps_noise_m.iter().enumerate() {
             check_range(&format!("{}[{i}]", k("gps_noise_m")), *v, 0.0, 100.0)?;
         }
-        check_range(&k("heading_noise_rad"), self.heading_noise_rad, 0.0, 1.0)?;
-        check_range(&k("tilt_noise_rad"), self.tilt_noise_rad, 0.0, 1.0)?;
-        check_range(&k("gyro_noise_rad_s"), self.gyro_noise_rad_s, 0.0, 10.0)?;
-        check_range(&k("accel_noise_mps2"), self.accel_noise_mps2, 0.0, 100.0)?;
-        check_range(&k("gps_latency_s"), self.gps_latency_s, 0.0, 5.0)?;
-        check_range(&k("imu_latency_s"), self.imu_latency_s, 0.0, 5.0)?;
+        FAKE_SENSORS_KEYS.number("heading_noise_rad", self.heading_noise_rad)?;
+        FAKE_SENSORS_KEYS.number("tilt_noise_rad", self.tilt_noise_rad)?;
+        FAKE_SENSORS_KEYS.number("gyro_noise_rad_s", self.gyro_noise_rad_s)?;
+        FAKE_SENSORS_KEYS.number("accel_noise_mps2", self.accel_noise_mps2)?;
+        FAKE_SENSORS_KEYS.number("gps_latency_s", self.gps_latency_s)?;
+        FAKE_SENSORS_KEYS.number("imu_latency_s", self.imu_latency_s)?;
         for (name, p) in [
             ("gps_dropout_prob", self.gps_dropout_prob),
             ("imu_dropout_prob", self.imu_dropout_prob),
@@ -418,8 +419,8 @@ impl Validate for FakeSensorsConfig {
         ] {
             check_range(&k(name), p, 0.0, 1.0)?;
         }
-        check_int(&k("garbage_burst_len"), self.garbage_burst_len as i64, 1, 4096)?;
-        check_int(&k("gps_quality"), self.gps_quality as i64, 0, 9)?;
+        FAKE_SENSORS_KEYS.integer("garbage_burst_len", self.garbage_burst_len as i64)?;
+        FAKE_SENSORS_KEYS.integer("gps_quality", self.gps_quality as i64)?;
         for (i, [t, q]) in self.gps_quality_script.iter().enumerate() {
             check_range(&format!("{}[{i}][0]", k("gps_quality_script")), *t, 0.0, 1e6)?;
             if !(q.fract() == 0.0 && (0.0..=9.0).contains(q)) {
@@ -433,11 +434,11 @@ impl Validate for FakeSensorsConfig {
         check_windows(&k("imu_garbage_script"), &self.imu_garbage_script)?;
         check_windows(&k("gps_vanish"), &self.gps_vanish)?;
         check_windows(&k("imu_vanish"), &self.imu_vanish)?;
-        check_range(&k("correction_age_s"), self.correction_age_s, 0.0, 999.0)?;
-        check_int(&k("station_id"), self.station_id as i64, 0, 9999)?;
-        check_int(&k("sats"), self.sats as i64, 0, 99)?;
-        check_range(&k("hdop"), self.hdop, 0.0, 99.0)?;
-        check_range(&k("geoid_sep_m"), self.geoid_sep_m, -200.0, 200.0)?;
+        FAKE_SENSORS_KEYS.number("correction_age_s", self.correction_age_s)?;
+        FAKE_SENSORS_KEYS.integer("station_id", self.station_id as i64)?;
+        FAKE_SENSORS_KEYS.integer("sats", self.sats as i64)?;
+        FAKE_SENSORS_KEYS.number("hdop", self.hdop)?;
+        FAKE_SENSORS_KEYS.number("geoid_sep_m", self.geoid_sep_m)?;
         Ok(())
     }
 }

@@ -2,6 +2,8 @@
 
 use obqac_ipc::config::schema::{Allowed, Apply, Keys, key};
 
+use crate::codec::limits::TROT_LIMITS;
+
 /// The declared keys of `[bridge]`.
 pub const BRIDGE_KEYS: Keys = Keys {
     section: "bridge",
@@ -60,28 +62,28 @@ pub const BRIDGE_KEYS: Keys = Keys {
         key(
             "max_forward_mps",
             Some("1.5"),
-            Allowed::closed(0.0, 1.5),
+            Allowed::closed(0.0, TROT_LIMITS.forward),
             Apply::Start,
             "Forward speed limit, m/s",
         ),
         key(
             "max_backward_mps",
             Some("1.1"),
-            Allowed::closed(0.0, 1.1),
+            Allowed::closed(0.0, TROT_LIMITS.backward),
             Apply::Start,
             "Backward speed limit (magnitude), m/s",
         ),
         key(
             "max_lateral_mps",
             Some("1.0"),
-            Allowed::closed(0.0, 1.0),
+            Allowed::closed(0.0, TROT_LIMITS.lateral),
             Apply::Start,
             "Lateral speed limit, m/s",
         ),
         key(
             "max_yaw_rate_rps",
             Some("4.0"),
-            Allowed::closed(0.0, 4.0),
+            Allowed::closed(0.0, TROT_LIMITS.yaw),
             Apply::Start,
             "Yaw rate limit, rad/s",
         ),

@@ -1,9 +1,10 @@
 //! `[bridge]`: every key, its default and its range. Velocity limits can never exceed the Go1 trot
 //! limits of comm.h v3.8.6, whatever the file says.
 
+use crate::config_keys::BRIDGE_KEYS;
 use obqac_ipc::ConfigError;
 use obqac_ipc::Validate;
-use obqac_ipc::config::{check_int, check_positive, check_range};
+use obqac_ipc::config::check_range;
 use serde::Deserialize;
 
 use crate::codec::gait;
@@ -149,21 +150,21 @@ impl Validate for BridgeConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         check_host_port("bridge.robot_addr", &self.robot_addr, false)?;
         check_host_port("bridge.bind_addr", &self.bind_addr, true)?;
-        check_range("bridge.rate_hz", self.rate_hz, 50.0, 1000.0)?;
-        check_int("bridge.level_flag", self.level_flag, 0, 255)?;
-        check_range("bridge.default_body_height_m", self.default_body_height_m, 0.15, 0.4)?;
+        BRIDGE_KEYS.number("rate_hz", self.rate_hz)?;
+        BRIDGE_KEYS.integer("level_flag", self.level_flag)?;
+        BRIDGE_KEYS.number("default_body_height_m", self.default_body_height_m)?;
         let (lo, hi) = FOOT_RAISE_DELTA_RANGE;
         check_range("bridge.foot_raise_height_m", self.foot_raise_height_m, lo, hi)?;
-        check_positive("bridge.command_timeout_s", self.command_timeout_s, 1.0)?;
-        check_range("bridge.max_forward_mps", self.max_forward_mps, 0.0, TROT_LIMITS.forward)?;
-        check_range("bridge.max_backward_mps", self.max_backward_mps, 0.0, TROT_LIMITS.backward)?;
-        check_range("bridge.max_lateral_mps", self.max_lateral_mps, 0.0, TROT_LIMITS.lateral)?;
-        check_range("bridge.max_yaw_rate_rps", self.max_yaw_rate_rps, 0.0, TROT_LIMITS.yaw)?;
-        check_positive("bridge.link_loss_timeout_s", self.link_loss_timeout_s, 10.0)?;
-        check_range("bridge.shutdown_zero_s", self.shutdown_zero_s, 0.05, 5.0)?;
-        check_range("bridge.log_interval_s", self.log_interval_s, 0.1, 3600.0)?;
-        check_int("bridge.rt_priority", self.rt_priority, 0, 99)?;
-        check_int("bridge.cpu", self.cpu, -1, 1023)?;
+        BRIDGE_KEYS.number("command_timeout_s", self.command_timeout_s)?;
+        BRIDGE_KEYS.number("max_forward_mps", self.max_forward_mps)?;
+        BRIDGE_KEYS.number("max_backward_mps", self.max_backward_mps)?;
+        BRIDGE_KEYS.number("max_lateral_mps", self.max_lateral_mps)?;
+        BRIDGE_KEYS.number("max_yaw_rate_rps", self.max_yaw_rate_rps)?;
+        BRIDGE_KEYS.number("link_loss_timeout_s", self.link_loss_timeout_s)?;
+        BRIDGE_KEYS.number("shutdown_zero_s", self.shutdown_zero_s)?;
+        BRIDGE_KEYS.number("log_interval_s", self.log_interval_s)?;
+        BRIDGE_KEYS.integer("rt_priority", self.rt_priority)?;
+        BRIDGE_KEYS.integer("cpu", self.cpu)?;
         Ok(())
     }
 }

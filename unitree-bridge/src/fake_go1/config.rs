@@ -1,6 +1,7 @@
 //! `[fake_go1]`: the simulated robot's settings, including its fault injection.
 
-use obqac_ipc::config::{check_int, check_positive, check_range};
+use crate::config_keys::FAKE_GO1_KEYS;
+use obqac_ipc::config::{check_int, check_range};
 use obqac_ipc::{ConfigError, Validate};
 use serde::Deserialize;
 
@@ -103,20 +104,20 @@ impl Default for FakeGo1Config {
 impl Validate for FakeGo1Config {
     fn validate(&self) -> Result<(), ConfigError> {
         check_host_port("fake_go1.bind_addr", &self.bind_addr, true)?;
-        check_int("fake_go1.reply_level_flag", self.reply_level_flag, 0, 255)?;
-        check_range("fake_go1.velocity_tau_s", self.velocity_tau_s, 0.0, 5.0)?;
+        FAKE_GO1_KEYS.integer("reply_level_flag", self.reply_level_flag)?;
+        FAKE_GO1_KEYS.number("velocity_tau_s", self.velocity_tau_s)?;
         for (i, v) in self.initial_pose.iter().enumerate() {
             check_range(&format!("fake_go1.initial_pose[{i}]"), *v, -1e6, 1e6)?;
         }
         check_range("fake_go1.initial_pose[3]", self.initial_pose[3], 0.05, 0.5)?;
-        check_range("fake_go1.default_body_height_m", self.default_body_height_m, 0.15, 0.4)?;
-        check_range("fake_go1.physics_rate_hz", self.physics_rate_hz, 500.0, 5000.0)?;
+        FAKE_GO1_KEYS.number("default_body_height_m", self.default_body_height_m)?;
+        FAKE_GO1_KEYS.number("physics_rate_hz", self.physics_rate_hz)?;
         check_range("fake_go1.state_rate_hz", self.state_rate_hz, 1.0, self.physics_rate_hz)?;
-        check_range("fake_go1.loss_rate", self.loss_rate, 0.0, 1.0)?;
-        check_range("fake_go1.corrupt_crc_rate", self.corrupt_crc_rate, 0.0, 1.0)?;
-        check_range("fake_go1.reply_delay_s", self.reply_delay_s, 0.0, 1.0)?;
-        check_positive("fake_go1.command_loss_timeout_s", self.command_loss_timeout_s, 60.0)?;
-        check_range("fake_go1.initial_soc_pct", self.initial_soc_pct, 0.0, 100.0)?;
+        FAKE_GO1_KEYS.number("loss_rate", self.loss_rate)?;
+        FAKE_GO1_KEYS.number("corrupt_crc_rate", self.corrupt_crc_rate)?;
+        FAKE_GO1_KEYS.number("reply_delay_s", self.reply_delay_s)?;
+        FAKE_GO1_KEYS.number("command_loss_timeout_s", self.command_loss_timeout_s)?;
+        FAKE_GO1_KEYS.number("initial_soc_pct", self.initial_soc_pct)?;
         check_int("fake_go1.seed", self.seed, 0, i64::MAX)?;
         Ok(())
     }
