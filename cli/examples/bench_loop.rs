@@ -1,4 +1,5 @@
-//! Measures the real daemon: `cargo run --release -p obqac --example bench_loop -- [SECONDS]`.
+//! Measures the real daemon: `cargo build --release -p obqac-daemon && cargo run --release -p obqac
+//! --example bench_loop -- [SECONDS] [CONFIG TOML]`.
 //!
 //! Spawns `obqac-controller` (release, next to this example) with a private prefix and the recorder
 //! on, publishes fake odometry at 100 Hz, starts tracking, lets it run, stops it with SIGTERM and

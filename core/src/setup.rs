@@ -89,6 +89,8 @@ pub struct ControllerConfig {
     pub core: Option<usize>,
     /// SCHED_FIFO priority of the loop thread, 1..=99 (0: stay SCHED_OTHER). Restart-only.
     pub priority: i32,
+    /// `mlockall` the process (no page faults in the loop). Restart-only.
+    pub lock_memory: bool,
     /// Compute budget per cycle, s (default `period_s / 2`).
     pub budget_s: Option<f64>,
     /// A cycle waking up later than this publishes hold, s.
@@ -132,6 +134,7 @@ impl Default for ControllerConfig {
             period_s: 0.05,
             core: None,
             priority: 80,
+            lock_memory: true,
             budget_s: None,
             max_lateness_s: 0.01,
             overrun_burst: 3,
@@ -406,6 +409,7 @@ pub const CONTROLLER_KEYS: Keys = Keys {
             Apply::Restart,
             "SCHED_FIFO priority of the loop thread",
         ),
+        key("lock_memory", Some("true"), Allowed::Bool, Apply::Restart, "mlockall the process"),
         key(
             "budget_s",
             None,

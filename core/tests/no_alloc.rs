@@ -1,14 +1,18 @@
-//! OBQAC's `step()` with the closed-form solver must not touch the heap: it runs inside the
-//! real-time loop. A counting global allocator counts the allocations made by this thread while a
-//! window is open (other test threads are not counted).
+//! Which controllers' `step()` touches the heap after set-up: the claim the README makes, tested
+//! for every controller kind. OBQAC with the closed form and the LTV LQR allocate nothing (they
+//! may run in the real-time loop allocation-free); OBQAC with Clarabel allocates once per step
+//! (inside Clarabel), the NMPC and the iNMPC allocate in their solver every step. A counting global
+//! allocator counts the allocations made by this thread while a window is open (other test
+//! threads are not counted).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use obqac_core::config::ConfigFile;
 use obqac_core::control::obqac::SolverChoice;
-use obqac_core::control::{Controller, Obqac, ObqacGains, StepInput};
+use obqac_core::control::{Controller, ControllerSpec, Obqac, ObqacGains, StepInput};
 use obqac_core::model::{self, Control, State};
+use obqac_core::setup::ControllerKind;
 use obqac_core::sim::{Experiment, Scenario};
 use obqac_core::time::FrozenClock;
 
@@ -64,12 +68,27 @@ fn allocations_in_steps(solver: SolverChoice) -> u64 {
     let exp = Experiment::new(Some(Scenario::PaperSim), &ConfigFile::default()).unwrap();
     let setup = exp.run_setup();
     let gains = ObqacGains { solver, ..ObqacGains::default() };
-    let mut ctrl = Obqac::new(gains, setup.limits, setup.ts).unwrap();
+    allocations_in_steps_of(&exp, Box::new(Obqac::new(gains, setup.limits, setup.ts).unwrap()), 2000)
+}
+
+/// The allocations of `kind` (built from its default section) over `steps` steps.
+fn allocations_of_kind(kind: ControllerKind, steps: usize) -> u64 {
+    let exp = Experiment::new(Some(Scenario::PaperSim), &ConfigFile::default()).unwrap();
+    let setup = exp.run_setup();
+    let ctrl = ControllerSpec::from_config(kind, &ConfigFile::default(), None)
+        .unwrap()
+        .build(setup.limits, setup.ts)
+        .unwrap();
+    allocations_in_steps_of(&exp, ctrl, steps)
+}
+
+fn allocations_in_steps_of(exp: &Experiment, mut ctrl: Box<dyn Controller>, steps: usize) -> u64 {
+    let setup = exp.run_setup();
     let p0 = exp.reference.at(0);
     let mut q = State::new(p0[0] + 2.5, p0[1] + 3.0, p0[2], p0[3]);
     let mut u_prev = Control::zeros();
     let mut total = 0;
-    for k in 0..2000 {
+    for k in 0..steps {
         let input = StepInput {
             q,
             reference: exp.reference.window(k, ctrl.preview()),
@@ -114,4 +133,25 @@ fn obqac_step_with_clarabel_allocates_once_per_step_as_documented() {
         (1..=2 * 1950).contains(&n),
         "{n} allocations in 1950 Clarabel steps (documented: about one per step)"
     );
+}
+
+#[test]
+fn the_ltv_lqr_step_allocates_nothing() {
+    assert_eq!(allocations_of_kind(ControllerKind::Lqr, 600), 0);
+}
+
+#[test]
+fn the_nmpc_and_inmpc_steps_allocate_as_documented() {
+    // Not claimed allocation-free: the README says they allocate in their solver every step. This
+    // pins that (a solver that stops allocating fails here, and the README and the loop test
+    // should then claim it).
+    for kind in [ControllerKind::Nmpc, ControllerKind::Inmpc] {
+        let n = allocations_of_kind(kind, 150);
+        println!("{}: {n} allocations in 100 steps", kind.name());
+        assert!(
+            n >= 100,
+            "{}: {n} allocations in 100 steps (documented: at least one per step)",
+            kind.name()
+        );
+    }
 }

@@ -61,65 +61,8 @@ impl LoopTimer {
     }
 }
 
-/// What the real-time set-up of the loop thread achieved (reported once, by the non-RT thread).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RtSetup {
-    /// Pinned to this core, or why not.
-    pub pinned: Option<Result<usize, String>>,
-    /// SCHED_FIFO at this priority, or why not.
-    pub fifo: Option<Result<i32, String>>,
-    /// mlockall succeeded, or why not.
-    pub mlock: Result<(), String>,
-}
-
-fn errno_text(what: &str) -> String {
-    let e = std::io::Error::last_os_error();
-    let hint = match e.raw_os_error() {
-        Some(libc::EPERM) => " (needs CAP_SYS_NICE / CAP_IPC_LOCK or LimitRTPRIO / LimitMEMLOCK)",
-        Some(libc::ENOMEM) => " (RLIMIT_MEMLOCK too small)",
-        _ => "",
-    };
-    format!("{what}: {e}{hint}")
-}
-
-/// Pins the calling thread, switches it to SCHED_FIFO and locks the process memory, each only when
-/// configured and permitted. Call on the loop thread after all ports exist, before the loop.
-pub fn setup_realtime(core: Option<usize>, priority: i32) -> RtSetup {
-    let pinned = core.map(|id| {
-        if core_affinity::set_for_current(core_affinity::CoreId { id }) {
-            Ok(id)
-        } else {
-            Err(format!("cannot pin the loop thread to core {id} (not in the process's CPU mask?)"))
-        }
-    });
-    let fifo = (priority > 0).then(|| {
-        let param = libc::sched_param { sched_priority: priority };
-        // SAFETY: plain syscall on the calling thread (pid 0) with a valid sched_param.
-        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0 {
-            Ok(priority)
-        } else {
-            Err(errno_text("sched_setscheduler(SCHED_FIFO)"))
-        }
-    });
-    // SAFETY: mlockall has no memory-safety preconditions.
-    let mlock = if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
-        Ok(())
-    } else {
-        Err(errno_text("mlockall"))
-    };
-    prefault_stack();
-    RtSetup { pinned, fifo, mlock }
-}
-
-#[inline(never)]
-fn prefault_stack() {
-    let mut buf = [0u8; 64 * 1024];
-    for b in buf.iter_mut().step_by(4096) {
-        // SAFETY: writing to our own stack buffer; volatile so the touch is not optimised away.
-        unsafe { std::ptr::write_volatile(b, 1) };
-    }
-    std::hint::black_box(&buf);
-}
+/// What the real-time set-up of the loop thread achieved (the stack's one set-up).
+pub use obqac_ipc::rt_thread::RtSetup;
 
 /// Blocks SIGHUP, SIGTERM and SIGINT on the calling thread, so they are delivered to the non-RT
 /// thread and never interrupt the loop's sleep.

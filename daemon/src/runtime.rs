@@ -19,9 +19,10 @@ use obqac_ipc::{
 };
 
 use super::engine::Engine;
-use super::loop_timer::{LoopTimer, RtSetup, block_signals_on_this_thread, setup_realtime};
+use super::loop_timer::{LoopTimer, RtSetup, block_signals_on_this_thread};
 use super::prepared::Prepared;
 use super::telemetry::{Shared, Telemetry, TelemetrySender};
+use obqac_ipc::rt_thread::{RtRequest, setup_this_thread};
 use obqac_ipc::sd_notify::SdNotify;
 
 /// Hold cycles published after SIGTERM/SIGINT before the loop exits.
@@ -202,9 +203,9 @@ pub fn spawn(
             }
         };
         let c = prepared.cfg.controller();
-        let (core, priority) = (c.core, c.priority);
+        let request = RtRequest { core: c.core, priority: c.priority, lock_memory: c.lock_memory };
         let rt = RtLoop::new(ports, prepared, telemetry, shared, handover, SdNotify::from_env());
-        let setup = setup_realtime(core, priority);
+        let setup = setup_this_thread(request);
         let _ = ready.send(Ok(setup));
         // From here on iceoryx2's per-sample loan records come from the pre-faulted pool (after
         // the hand-over message: the channel allocates its block once, off the pool).

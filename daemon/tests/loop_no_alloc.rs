@@ -225,11 +225,27 @@ fn the_full_loop_cycle_never_reaches_the_system_allocator() {
 
 #[test]
 fn our_part_of_the_cycle_does_not_allocate() {
+    engine_cycles_allocate_nothing("obqac");
+}
+
+/// The LTV LQR is claimed allocation-free too (`obqac-core`'s `no_alloc` test): the loop with it.
+#[test]
+fn our_part_of_the_cycle_does_not_allocate_with_the_lqr() {
+    engine_cycles_allocate_nothing("lqr");
+}
+
+/// 400 engine cycles with `kind` through start, pause, resume, a stale input, a configuration
+/// switch and stop: none may allocate.
+fn engine_cycles_allocate_nothing(kind: &str) {
     use obqac_daemon::engine::Engine;
     use obqac_daemon::telemetry::Telemetry;
     use obqac_ipc::CtlRequest;
 
-    let text = "[controller]\npose_source = \"odometry\"\nhealthy_before_resume_s = 0.0\n[path]\nanchor = \"start_pose\"\n";
+    let text = format!(
+        "[controller]\nkind = \"{kind}\"\npose_source = \"odometry\"\nhealthy_before_resume_s = 0.0\n\
+         [path]\nanchor = \"start_pose\"\n"
+    );
+    let text = text.as_str();
     let shared = Shared::default();
     let (mut tx, mut rx) = telemetry::channel(telemetry::QUEUE_CAPACITY);
     let mut engine = Engine::new(prepared(text, 1));

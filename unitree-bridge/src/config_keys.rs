@@ -115,9 +115,35 @@ pub const BRIDGE_KEYS: Keys = Keys {
             Apply::Start,
             "Interval of the rate-limited problem summary in the log, s",
         ),
-        key("rt_priority", Some("0"), Allowed::int(0, 99), Apply::Start, "SCHED_FIFO priority of the bridge"),
-        key("cpu", Some("-1"), Allowed::int(-1, 1023), Apply::Start, "CPU to pin the bridge to"),
+        key(
+            "core",
+            None,
+            Allowed::int(0, 1023),
+            Apply::Start,
+            "CPU core the bridge is pinned to (absent: not pinned)",
+        ),
+        key(
+            "priority",
+            None,
+            Allowed::int(0, 99),
+            Apply::Start,
+            "SCHED_FIFO priority of the bridge (absent: 0, stay SCHED_OTHER)",
+        ),
         key("lock_memory", Some("false"), Allowed::Bool, Apply::Start, "mlockall the process"),
+        key(
+            "rt_priority",
+            None,
+            Allowed::Rule("the old name of priority, 0..99; not both"),
+            Apply::Start,
+            "The old name of priority (still read)",
+        ),
+        key(
+            "cpu",
+            None,
+            Allowed::Rule("the old name of core, -1..1023 (-1: not pinned); not both"),
+            Apply::Start,
+            "The old name of core (still read)",
+        ),
     ],
 };
 

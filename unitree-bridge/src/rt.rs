@@ -75,48 +75,7 @@ pub fn poll<const N: usize>(fds: [RawFd; N], timeout_ns: Option<u64>) -> [bool; 
     pfds.map(|p| p.revents & (libc::POLLIN | libc::POLLERR | libc::POLLHUP) != 0)
 }
 
-/// Best-effort real-time setup: 1 ns timer slack (the 50 us default would show up as send jitter),
-/// and optionally `mlockall`, CPU pinning and `SCHED_FIFO`. Each step that fails is returned as a
-/// warning; the process keeps running without it (ros2_control does the same).
-pub fn setup_realtime(lock_memory: bool, cpu: Option<usize>, fifo_priority: Option<i32>) -> Vec<String> {
-    let mut warnings = Vec::new();
-    // SAFETY: prctl/mlockall/sched_* only change this process's settings.
-    unsafe {
-        if libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) != 0 {
-            warnings.push(format!("PR_SET_TIMERSLACK: {}", io::Error::last_os_error()));
-        }
-        if lock_memory && libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
-            warnings.push(format!("mlockall: {}", io::Error::last_os_error()));
-        }
-        if let Some(cpu) = cpu {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            libc::CPU_SET(cpu, &mut set);
-            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-                warnings.push(format!("pin to cpu {cpu}: {}", io::Error::last_os_error()));
-            }
-        }
-        if let Some(prio) = fifo_priority {
-            let param = libc::sched_param { sched_priority: prio };
-            if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
-                warnings.push(format!("SCHED_FIFO {prio}: {}", io::Error::last_os_error()));
-            }
-        }
-    }
-    warnings
-}
-
-/// Moves the calling thread back to `SCHED_OTHER` (priority 0). A thread inherits the scheduling
-/// policy of the thread that spawned it, so a helper thread spawned by a `SCHED_FIFO` loop would
-/// otherwise compete with that loop at real-time priority. Lowering is always permitted; the CPU
-/// affinity is left as it is.
-pub fn demote_this_thread() -> io::Result<()> {
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: pid 0 is the calling thread; param lives for the call.
-    if unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) } != 0 {
-        return Err(io::Error::last_os_error());
-    }
-    Ok(())
-}
+pub use obqac_ipc::rt_thread::demote_this_thread;
 
 /// Registers SIGTERM and SIGINT to set the returned flag (iceoryx2's own handling is disabled by
 /// `obqac_ipc::create_node`).

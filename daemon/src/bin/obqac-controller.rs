@@ -119,8 +119,11 @@ fn run(args: Args, prepared: Box<Prepared>) -> anyhow::Result<()> {
         Some(Err(e)) => tracing::warn!("{e}; running SCHED_OTHER"),
         None => tracing::info!("controller.priority = 0: running SCHED_OTHER"),
     }
-    if let Err(e) = setup.mlock {
+    if let Some(Err(e)) = &setup.mlock {
         tracing::warn!("{e}; memory not locked");
+    }
+    if let Err(e) = &setup.slack {
+        tracing::warn!("{e}; default timer slack");
     }
     let sd = SdNotify::from_env();
     tracing::info!(

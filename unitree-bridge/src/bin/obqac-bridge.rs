@@ -75,9 +75,7 @@ fn bridge(args: Args) -> Result<(), CliError> {
     };
 
     let stop = rt::termination_flag().context("installing SIGTERM/SIGINT handlers")?;
-    let cpu = usize::try_from(cfg.cpu).ok();
-    let prio = (cfg.rt_priority > 0).then_some(cfg.rt_priority as i32);
-    for w in rt::setup_realtime(cfg.lock_memory, cpu, prio) {
+    for w in obqac_ipc::rt_thread::setup_this_thread(cfg.rt_request()).failures() {
         tracing::warn!("real-time setup: {w} (continuing without it)");
     }
 

@@ -4,7 +4,7 @@
 use crate::config_keys::BRIDGE_KEYS;
 use obqac_ipc::ConfigError;
 use obqac_ipc::Validate;
-use obqac_ipc::config::check_range;
+use obqac_ipc::config::{check_int, check_range};
 use serde::Deserialize;
 
 use crate::codec::gait;
@@ -98,12 +98,17 @@ pub struct BridgeConfig {
     pub shutdown_zero_s: f64,
     /// Interval of the rate-limited problem summary in the log, s.
     pub log_interval_s: f64,
-    /// `SCHED_FIFO` priority of the bridge; 0 keeps `SCHED_OTHER`.
-    pub rt_priority: i64,
-    /// CPU to pin the bridge to; -1 does not pin.
-    pub cpu: i64,
+    /// CPU core the bridge is pinned to (absent: not pinned). Same name as `controller.core`.
+    pub core: Option<i64>,
+    /// `SCHED_FIFO` priority of the bridge; 0 keeps `SCHED_OTHER`. Same name as
+    /// `controller.priority`.
+    pub priority: Option<i64>,
     /// `mlockall` the process.
     pub lock_memory: bool,
+    /// The old name of `priority` (still read; setting both is an error).
+    pub rt_priority: Option<i64>,
+    /// The old name of `core`, with -1 for "not pinned" (still read; setting both is an error).
+    pub cpu: Option<i64>,
 }
 
 impl Default for BridgeConfig {
@@ -126,9 +131,11 @@ impl Default for BridgeConfig {
             link_loss_timeout_s: 0.5,
             shutdown_zero_s: 0.1,
             log_interval_s: 5.0,
-            rt_priority: 0,
-            cpu: -1,
+            core: None,
+            priority: None,
             lock_memory: false,
+            rt_priority: None,
+            cpu: None,
         }
     }
 }
@@ -163,13 +170,36 @@ impl Validate for BridgeConfig {
         BRIDGE_KEYS.number("link_loss_timeout_s", self.link_loss_timeout_s)?;
         BRIDGE_KEYS.number("shutdown_zero_s", self.shutdown_zero_s)?;
         BRIDGE_KEYS.number("log_interval_s", self.log_interval_s)?;
-        BRIDGE_KEYS.integer("rt_priority", self.rt_priority)?;
-        BRIDGE_KEYS.integer("cpu", self.cpu)?;
+        if let Some(core) = self.core {
+            BRIDGE_KEYS.integer("core", core)?;
+        }
+        if let Some(p) = self.priority {
+            BRIDGE_KEYS.integer("priority", p)?;
+        }
+        if let Some(p) = self.rt_priority {
+            check_int("bridge.rt_priority", p, 0, 99)?;
+            if self.priority.is_some() {
+                return Err(BRIDGE_KEYS.broken("rt_priority", p));
+            }
+        }
+        if let Some(cpu) = self.cpu {
+            check_int("bridge.cpu", cpu, -1, 1023)?;
+            if self.core.is_some() {
+                return Err(BRIDGE_KEYS.broken("cpu", cpu));
+            }
+        }
         Ok(())
     }
 }
 
 impl BridgeConfig {
+    /// The real-time set-up asked for (the stack's one set-up, same keys as `[controller]`).
+    pub fn rt_request(&self) -> obqac_ipc::rt_thread::RtRequest {
+        let core = self.core.or(self.cpu.filter(|c| *c >= 0)).map(|c| c as usize);
+        let priority = self.priority.or(self.rt_priority).unwrap_or(0) as i32;
+        obqac_ipc::rt_thread::RtRequest { core, priority, lock_memory: self.lock_memory }
+    }
+
     /// The limits actually applied: the configured ones, capped by the gait's own.
     pub fn limits(&self) -> VelocityLimits {
         VelocityLimits {

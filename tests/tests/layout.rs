@@ -1,0 +1,70 @@
+//! The crate layout by dependency (README, "Repository layout"): the pure core and the real-time
+//! daemon must not link what they must not link. Checked with `cargo tree` on the normal
+//! dependencies (dev-dependencies do not ship), so a new dependency that breaks the layering fails
+//! here, wherever it was added.
+
+use std::process::Command;
+
+/// The crates in the normal dependency tree of `package`.
+fn normal_dependencies(package: &str) -> Vec<String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .args(["tree", "--offline", "-p", package, "-e", "normal", "--prefix", "none", "--format", "{p}"])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("running cargo tree");
+    assert!(out.status.success(), "cargo tree -p {package}: {}", String::from_utf8_lossy(&out.stderr));
+    let mut names: Vec<String> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .collect();
+    names.sort();
+    names.dedup();
+    names
+}
+
+fn assert_none_of(package: &str, forbidden: &[&str]) {
+    let deps = normal_dependencies(package);
+    assert!(deps.iter().any(|d| d == package), "cargo tree did not list {package} itself: {deps:?}");
+    let found: Vec<&&str> = forbidden.iter().filter(|f| deps.iter().any(|d| d == *f)).collect();
+    assert!(
+        found.is_empty(),
+        "{package} depends on {found:?} (see `cargo tree -p {package} -e normal -i NAME`)"
+    );
+}
+
+#[test]
+fn the_core_links_no_runtime_io_or_tooling_crate() {
+    assert_none_of(
+        "obqac-core",
+        &[
+            "iceoryx2",
+            "libc",
+            "tracing-subscriber",
+            "plotters",
+            "rayon",
+            "indicatif",
+            "mcap",
+            "clap",
+            "tokio",
+        ],
+    );
+}
+
+#[test]
+fn the_daemon_links_no_plotting_parallelism_driver_or_bridge_crate() {
+    assert_none_of(
+        "obqac-daemon",
+        &["plotters", "rayon", "indicatif", "obqac-sensors", "obqac-unitree", "obqac"],
+    );
+}
+
+#[test]
+fn the_core_forbids_unsafe_code() {
+    let lib = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../core/src/lib.rs")).unwrap();
+    assert!(
+        lib.lines().any(|l| l.trim() == "#![forbid(unsafe_code)]"),
+        "core/src/lib.rs must forbid unsafe code"
+    );
+}
