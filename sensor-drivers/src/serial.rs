@@ -1,13 +1,15 @@
 //! The driver side of a serial port: open with `serialport`, read with a short timeout so the
 //! loop stays responsive, and on any failure (device unplugged, pty gone: EOF, EIO, hang-up) close
-//! and reopen with exponential back-off. Never gives up, never exits.
+//! and reopen with exponential back-off ([`crate::backoff`]). Never gives up, never exits.
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use obqac_ipc::mono_ns;
 use serialport::{ClearBuffer, SerialPort, TTYPort};
 
+use crate::backoff::ReopenSchedule;
 use crate::config::Backoff;
 
 /// What one read gave.
@@ -25,11 +27,9 @@ pub enum ReadOutcome {
 pub struct SerialLink {
     path: PathBuf,
     baud: u32,
-    backoff: Backoff,
     timeout: Duration,
     port: Option<TTYPort>,
-    next_try: Instant,
-    delay_s: f64,
+    schedule: ReopenSchedule,
     /// Times the port was opened successfully.
     pub open_count: u64,
     last_error: Option<String>,
@@ -41,11 +41,9 @@ impl SerialLink {
         Self {
             path: path.to_path_buf(),
             baud,
-            backoff,
             timeout: Duration::from_millis(20),
             port: None,
-            next_try: Instant::now(),
-            delay_s: backoff.min_s,
+            schedule: ReopenSchedule::new(backoff),
             open_count: 0,
             last_error: None,
         }
@@ -58,7 +56,7 @@ impl SerialLink {
 
     /// Opens the port if it is closed and the back-off allows; true when it just opened.
     pub fn poll_open(&mut self) -> bool {
-        if self.port.is_some() || Instant::now() < self.next_try {
+        if self.port.is_some() || !self.schedule.due(mono_ns()) {
             return false;
         }
         let result = serialport::new(self.path.to_string_lossy(), self.baud)
@@ -72,7 +70,7 @@ impl SerialLink {
                 let _ = port.clear(ClearBuffer::Input);
                 self.port = Some(port);
                 self.open_count += 1;
-                self.delay_s = self.backoff.min_s;
+                self.schedule.opened();
                 self.last_error = None;
                 tracing::info!(device = %self.path.display(), baud = self.baud, "serial port open");
                 true
@@ -83,21 +81,16 @@ impl SerialLink {
                     tracing::warn!(device = %self.path.display(), "cannot open serial port: {msg}; retrying");
                     self.last_error = Some(msg);
                 }
-                self.schedule_retry();
+                self.schedule.failed(mono_ns());
                 false
             }
         }
     }
 
-    fn schedule_retry(&mut self) {
-        self.next_try = Instant::now() + Duration::from_secs_f64(self.delay_s);
-        self.delay_s = (self.delay_s * 2.0).min(self.backoff.max_s);
-    }
-
     fn fail(&mut self, why: &str) {
         tracing::warn!(device = %self.path.display(), "serial port lost ({why}); reopening");
         self.port = None;
-        self.schedule_retry();
+        self.schedule.failed(mono_ns());
     }
 
     /// Reads into `buf`: data, idle (timeout or waiting to reopen), or closed (just failed).
@@ -105,7 +98,8 @@ impl SerialLink {
         self.poll_open();
         let Some(port) = self.port.as_mut() else {
             // Sleep a little so a closed port does not spin the loop.
-            std::thread::sleep(self.timeout.min(self.next_try.saturating_duration_since(Instant::now())));
+            let wait = Duration::from_nanos(self.schedule.wait_ns(mono_ns()));
+            std::thread::sleep(self.timeout.min(wait));
             return ReadOutcome::Idle;
         };
         match port.read(buf) {
