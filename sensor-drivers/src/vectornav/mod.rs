@@ -8,6 +8,7 @@ pub mod binary;
 pub mod command;
 pub mod crc;
 pub mod frame;
+pub mod setup;
 
 /// INS status bits that carry meaning (mode 0..1, GNSS fix 2, errors 3..6, VN-300 heading bits
 /// 8..9); the others are reserved and "will toggle", so they are masked off before use.
