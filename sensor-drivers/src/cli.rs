@@ -96,11 +96,12 @@ pub fn parse_seconds(s: &str) -> Result<f64, String> {
 /// an invalid configuration, 1 for other failures, one line on stderr, never a backtrace).
 pub use obqac_ipc::exit::{ExitError as DriverError, exit};
 
-/// The `--json` output on stdout: one line per sample, flushed per line when following a live
-/// stream. A failed write closes it: a reader that went away (`| head`, broken pipe) ends the
-/// output and the program quietly; other errors are reported by [`JsonOut::finish`].
-pub struct JsonOut {
-    out: std::io::BufWriter<std::io::StdoutLock<'static>>,
+/// The `--json` output (stdout in the binaries): one line per sample, flushed per line when
+/// following a live stream. A failed write closes it: a reader that went away (`| head`, broken
+/// pipe) ends the output and the program quietly; other errors are reported by
+/// [`JsonOut::finish`].
+pub struct JsonOut<W: Write = std::io::StdoutLock<'static>> {
+    out: std::io::BufWriter<W>,
     flush_each: bool,
     error: Option<std::io::Error>,
 }
@@ -108,7 +109,14 @@ pub struct JsonOut {
 impl JsonOut {
     /// Stdout, flushed after each line when `flush_each`.
     pub fn stdout(flush_each: bool) -> Self {
-        Self { out: std::io::BufWriter::new(std::io::stdout().lock()), flush_each, error: None }
+        Self::new(std::io::stdout().lock(), flush_each)
+    }
+}
+
+impl<W: Write> JsonOut<W> {
+    /// Output to `w`, flushed after each line when `flush_each`.
+    pub fn new(w: W, flush_each: bool) -> Self {
+        Self { out: std::io::BufWriter::new(w), flush_each, error: None }
     }
 
     /// Writes one JSON line; false once the output is closed (this or an earlier write failed).
