@@ -2,7 +2,11 @@
 //! ASCII), converted at the driver boundary to the stack's ENU/FLU conventions and published over
 //! iceoryx2; plus replay of recorded byte streams and simulated sensors on pseudo-terminals.
 //!
-//! The parsers are pure functions over byte slices and never panic; the binaries own the I/O.
+//! The parsers are pure functions over byte slices and never panic, and so are the reopen back-off
+//! ([`backoff`]) and the VN-200 set-up ([`vectornav::setup`]): time and input are passed in. The
+//! I/O is in one driver loop ([`driver`]), shared by `obqac-gps` and `obqac-imu` through the
+//! [`driver::Device`] trait; the binaries parse their command line and configuration, build their
+//! device part and call [`driver::drive`].
 
 #![warn(missing_docs)]
 
