@@ -434,3 +434,30 @@ fn specs_from_the_factory_name_their_horizon() {
             .collect();
     assert_eq!(names, ["nmpc-2", "inmpc-20", "lqr"]);
 }
+
+/// The NMPC's wall-time cap is measured on the caller's clock, never the system's: with a clock
+/// that does not move it never falls back for time; with one that moves 30 ms per reading (past
+/// the 25 ms cap after the first QP) it always does; a deadline already passed falls back before
+/// any QP. Deterministic, whatever the machine's load.
+#[test]
+fn the_nmpc_time_cap_is_measured_on_the_callers_clock() {
+    use obqac_core::time::ManualClock;
+    use std::time::Duration;
+    let limits = Limits::default();
+    let ts = 0.05;
+    let cfg = NmpcConfig { horizon: 5, time_budget_s: 0.025, ..Default::default() };
+    let q = State::new(0.0, 0.0, 0.0, 0.29);
+    let refs: Vec<State> = (0..6).map(|i| State::new(0.0, 0.02 * i as f64, 0.0, 0.29)).collect();
+    let run = |clock: &dyn obqac_core::time::Clock, deadline: Option<Duration>| {
+        let mut mpc = Mpc::new(cfg.params(), ObqacGains::default(), limits, ts).unwrap();
+        mpc.step(&StepInput { q, reference: &refs, u_prev: Control::zeros(), clock, deadline })
+    };
+    assert!(!run(&FrozenClock, None).fallback, "a clock that does not move never runs out of time");
+    let slow = ManualClock::stepping(Duration::from_millis(30));
+    assert!(run(&slow, None).fallback, "30 ms per clock reading is past the 25 ms cap");
+    let at_rest = ManualClock::new();
+    at_rest.advance(Duration::from_secs(1));
+    let out = run(&at_rest, Some(Duration::from_millis(500)));
+    assert!(out.fallback && out.iterations == 0, "a passed deadline runs no QP: {out:?}");
+    assert!(!run(&at_rest, Some(Duration::from_secs(2))).fallback, "a deadline ahead leaves the cap");
+}

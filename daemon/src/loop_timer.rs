@@ -99,23 +99,21 @@ mod tests {
         assert_eq!((t.next_ns() - 1_000) % 100, 0);
     }
 
+    /// What `wait` adds to `advance`'s arithmetic: it sleeps to the slot itself (never returns
+    /// before it, the absolute `clock_nanosleep`), and returns the slot it slept to, the one the
+    /// grid named, so the cycle is stamped with its grid instant and not with its wake-up time.
     #[test]
-    fn sleeping_on_the_grid_does_not_drift() {
+    fn wait_sleeps_to_the_named_slot_and_never_wakes_early() {
         let period = 2_000_000;
         let start = mono_ns() + period;
         let mut t = LoopTimer::new(start, period);
-        let mut worst = 0;
         for _ in 0..20 {
+            let named = t.next_ns();
             let slot = t.wait();
-            let now = mono_ns();
-            assert!(now >= slot);
-            worst = worst.max(now - slot);
+            let woke = mono_ns();
+            assert_eq!(slot, named, "wait returned another slot than the grid's next");
+            assert!(woke >= slot, "woke {} ns before its slot", slot - woke);
             t.advance(mono_ns());
         }
-        // the grid keeps its phase whatever the lateness was (a very late wake-up skips slots, it
-        // never shifts the grid)
-        assert!(t.next_ns() >= start + 20 * period);
-        assert_eq!((t.next_ns() - start) % period, 0, "the grid drifted");
-        assert!(worst < 50 * period, "lateness {worst} ns");
     }
 }

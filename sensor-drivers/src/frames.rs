@@ -6,22 +6,13 @@
 //! and `R_frd_flu = diag(1,-1,-1)`. The old "swap x/y, negate z" quaternion shortcut is wrong
 //! (dawonn/vectornav #121/#137); body vectors never get the world swap.
 
-use core::f64::consts::{FRAC_PI_2, PI, TAU};
+use core::f64::consts::FRAC_PI_2;
 
 /// 3x3 rotation matrix, row major.
 pub type Mat3 = [[f64; 3]; 3];
 
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_pi(a: f64) -> f64 {
-    if !a.is_finite() {
-        return a;
-    }
-    let mut r = a.rem_euclid(TAU); // [0, 2pi)
-    if r > PI {
-        r -= TAU;
-    }
-    r
-}
+/// Wraps an angle to (-pi, pi]: the workspace's one wrap ([`obqac_core::angle::wrap`]).
+pub use obqac_core::angle::wrap as wrap_pi;
 
 /// ENU heading (CCW from east) of a NED yaw (CW from north), both radians.
 pub fn heading_enu_from_yaw_ned(yaw_ned: f64) -> f64 {
@@ -194,6 +185,7 @@ pub fn quat_xyzw_of_ypr_deg(ypr_deg: [f64; 3]) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use core::f64::consts::{PI, TAU};
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol

@@ -70,12 +70,8 @@ pub struct Body {
     tau_s: f64,
 }
 
-/// Wraps an angle to (-pi, pi].
-pub fn wrap(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    let r = a.rem_euclid(TAU);
-    if r > PI { r - TAU } else { r }
-}
+/// Wraps an angle to (-pi, pi]: the workspace's one wrap ([`obqac_core::angle::wrap`]).
+pub use obqac_core::angle::wrap;
 
 impl Body {
     /// At rest at `q0` with lag time constant `tau_s`.
