@@ -211,7 +211,8 @@ fn the_full_loop_cycle_never_reaches_the_system_allocator() {
         publish(0.05);
         assert_eq!(cycle(&mut rt), PER_CYCLE);
     }
-    // a stale input and the hold it causes
+    // a stale input and the hold it causes: the robot state must age past its 0.2 s limit on the
+    // real monotonic clock the loop reads (not a wait for a subscriber: time itself must pass)
     std::thread::sleep(Duration::from_millis(250));
     assert_eq!(cycle(&mut rt), PER_CYCLE);
     assert_eq!(rt.engine.state(), ControllerState::Hold);
