@@ -729,3 +729,44 @@ fn the_largest_reference_and_a_burst_of_reloads_stay_within_the_stated_memory_bo
     // README: at most 100 MiB whatever the configuration
     assert!(peak < 100 * 1024, "peak RSS {peak} KiB");
 }
+
+/// `obqac-controller` speaks the systemd protocol on a real `NOTIFY_SOCKET`: `READY=1` once the
+/// loop runs, `WATCHDOG=1` pings within the interval, `RELOADING=1` then `READY=1` again around a
+/// SIGHUP, `STOPPING=1` on SIGTERM, in that order.
+#[test]
+fn the_daemon_speaks_sd_notify_on_a_real_socket() {
+    use std::os::unix::net::UnixDatagram;
+    let dir = std::env::temp_dir().join(format!("obqac_sdn_ctl_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("notify.sock");
+    let sock = UnixDatagram::bind(&path).unwrap();
+    sock.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+    let socket_path = path.clone();
+    let mut d = Daemon::start_with("sdnotify", "", move |cmd| {
+        cmd.env("NOTIFY_SOCKET", &socket_path).env("WATCHDOG_USEC", "400000").env_remove("WATCHDOG_PID");
+    });
+    let mut seen: Vec<String> = vec![];
+    let mut wait_for = |what: &str, after: usize| -> usize {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let mut buf = [0u8; 4096];
+        loop {
+            if let Some(i) = seen.iter().skip(after).position(|m| m.lines().any(|l| l == what)) {
+                return after + i;
+            }
+            assert!(Instant::now() < deadline, "no {what} after message {after}: {seen:?}");
+            if let Ok(n) = sock.recv(&mut buf) {
+                seen.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+            }
+        }
+    };
+    let ready = wait_for("READY=1", 0);
+    let ping = wait_for("WATCHDOG=1", ready);
+    d.signal(libc::SIGHUP);
+    let reloading = wait_for("RELOADING=1", ping);
+    let ready_again = wait_for("READY=1", reloading);
+    d.signal(libc::SIGTERM);
+    wait_for("STOPPING=1", ready_again);
+    assert!(d.wait_exit(Duration::from_secs(10)).success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
