@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs (or with --uninstall removes) the obqac stack on the Go1's companion computer:
-# the obqac user, the binaries, the units and /etc/obqac/obqac.toml. Idempotent.
+# the obqac user, the binaries, the units, the udev rule that lets the obqac group hold a CPU
+# latency request (/dev/cpu_dma_latency) and /etc/obqac/obqac.toml. Idempotent.
 # Usage: sudo systemd/install.sh [--bin-dir target/release] [--uninstall]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -8,6 +9,7 @@ bin_dir="$here/../target/release"
 prefix=/usr/local/bin
 units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-controller.service obqac.target)
 bins=(obqac obqac-gps obqac-imu obqac-bridge obqac-controller)
+udev_rule=99-obqac-cpu-dma-latency.rules
 uninstall=0
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -23,8 +25,10 @@ if [ "$uninstall" = 1 ]; then
   systemctl disable --now obqac.target 2>/dev/null || true
   for u in "${units[@]}"; do systemctl stop "$u" 2>/dev/null || true; rm -f "/etc/systemd/system/$u"; done
   for b in "${bins[@]}"; do rm -f "$prefix/$b"; done
+  rm -f "/etc/udev/rules.d/$udev_rule"
+  udevadm control --reload 2>/dev/null || true
   systemctl daemon-reload
-  echo "removed units and binaries; kept /etc/obqac, /var/lib/obqac and the obqac user"
+  echo "removed units, binaries and the udev rule; kept /etc/obqac, /var/lib/obqac and the obqac user"
   exit 0
 fi
 
@@ -40,6 +44,12 @@ install -d -m 0750 -o root -g obqac /etc/obqac
 "$prefix/obqac" config check /etc/obqac/obqac.toml
 install -d -m 0750 -o obqac -g obqac /var/lib/obqac /var/lib/obqac/recordings
 for u in "${units[@]}"; do install -m 0644 "$here/$u" "/etc/systemd/system/$u"; done
+# The group exists now (the rule names it): apply the rule to the present device at once.
+install -m 0644 "$here/$udev_rule" "/etc/udev/rules.d/$udev_rule"
+if command -v udevadm >/dev/null; then
+  udevadm control --reload || true
+  udevadm trigger --action=change /dev/cpu_dma_latency 2>/dev/null || true
+fi
 systemctl daemon-reload
 systemctl enable obqac.target "${units[@]:0:4}"
 echo "installed; start with: systemctl start obqac.target"

@@ -91,6 +91,9 @@ pub struct ControllerConfig {
     pub priority: i32,
     /// `mlockall` the process (no page faults in the loop). Restart-only.
     pub lock_memory: bool,
+    /// CPU latency request held while the daemon runs (`/dev/cpu_dma_latency`), us; -1 leaves
+    /// the idle governor alone. Best effort. Restart-only.
+    pub cpu_latency_us: i32,
     /// Compute budget per cycle, s (default `period_s / 2`).
     pub budget_s: Option<f64>,
     /// A cycle waking up later than this publishes hold, s.
@@ -135,6 +138,7 @@ impl Default for ControllerConfig {
             core: None,
             priority: 80,
             lock_memory: true,
+            cpu_latency_us: 0,
             budget_s: None,
             max_lateness_s: 0.01,
             overrun_burst: 3,
@@ -191,6 +195,7 @@ impl Validate for ControllerConfig {
             CONTROLLER_KEYS.integer("core", core as i64)?;
         }
         CONTROLLER_KEYS.integer("priority", self.priority as i64)?;
+        CONTROLLER_KEYS.integer("cpu_latency_us", self.cpu_latency_us as i64)?;
         if let Some(b) = self.budget_s {
             check_positive("controller.budget_s", b, self.period_s)?;
         }
@@ -410,6 +415,13 @@ pub const CONTROLLER_KEYS: Keys = Keys {
             "SCHED_FIFO priority of the loop thread",
         ),
         key("lock_memory", Some("true"), Allowed::Bool, Apply::Restart, "mlockall the process"),
+        key(
+            "cpu_latency_us",
+            Some("0"),
+            Allowed::int(-1, 100_000),
+            Apply::Restart,
+            "CPU latency bound held for the process's life (PM QoS /dev/cpu_dma_latency): no core enters an idle state with a longer exit latency, us (-1: leave the idle governor alone; 0: no deep idle)",
+        ),
         key(
             "budget_s",
             None,

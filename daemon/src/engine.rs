@@ -309,6 +309,11 @@ impl Engine {
             outcome: outcome as u8,
             command: req.command,
             _pad: 0,
+            cpu_latency: shared.cpu_latency_state.load(std::sync::atomic::Ordering::Relaxed),
+            _pad3: [0; 3],
+            cpu_latency_errno: shared.cpu_latency_errno.load(std::sync::atomic::Ordering::Relaxed),
+            cpu_latency_us: shared.cpu_latency_us.load(std::sync::atomic::Ordering::Relaxed),
+            _pad4: 0,
         }
     }
 

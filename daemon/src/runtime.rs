@@ -180,7 +180,8 @@ impl RtLoop {
     }
 }
 
-/// What the loop thread reports once it is ready (or why it could not start).
+/// What the loop thread reports once it is ready (or why it could not start). The set-up holds the
+/// process's CPU latency request: the receiver keeps it until the process exits.
 pub type Ready = Result<RtSetup, String>;
 
 /// Spawns the loop thread: it opens the ports, sets itself up for real time, reports through
@@ -203,9 +204,20 @@ pub fn spawn(
             }
         };
         let c = prepared.cfg.controller();
-        let request = RtRequest { core: c.core, priority: c.priority, lock_memory: c.lock_memory };
-        let rt = RtLoop::new(ports, prepared, telemetry, shared, handover, SdNotify::from_env());
+        let request = RtRequest {
+            core: c.core,
+            priority: c.priority,
+            lock_memory: c.lock_memory,
+            cpu_latency_us: c.cpu_latency_us,
+        };
+        let rt = RtLoop::new(ports, prepared, telemetry, Arc::clone(&shared), handover, SdNotify::from_env());
         let setup = setup_this_thread(request);
+        // Before the ready message: `ctl status` reports the request from the first cycle on.
+        let (state, errno, us) = setup.cpu_latency_state();
+        shared.cpu_latency_state.store(state as u8, Ordering::Relaxed);
+        shared.cpu_latency_errno.store(errno, Ordering::Relaxed);
+        shared.cpu_latency_us.store(us, Ordering::Relaxed);
+        drop(shared);
         let _ = ready.send(Ok(setup));
         // From here on iceoryx2's per-sample loan records come from the pre-faulted pool (after
         // the hand-over message: the channel allocates its block once, off the pool).

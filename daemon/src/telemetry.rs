@@ -199,6 +199,12 @@ pub struct Shared {
     pub recorder_state: std::sync::atomic::AtomicU8,
     /// The OS error that stopped the recorder (0: none, or not an OS error).
     pub recorder_errno: std::sync::atomic::AtomicI32,
+    /// The CPU latency request (`CpuLatencyState` as a byte), set once by the loop thread.
+    pub cpu_latency_state: std::sync::atomic::AtomicU8,
+    /// Its errno when it is not held, 0 otherwise.
+    pub cpu_latency_errno: std::sync::atomic::AtomicI32,
+    /// The bound asked for, us (-1: off).
+    pub cpu_latency_us: std::sync::atomic::AtomicI32,
     /// The loop has finished.
     pub loop_done: AtomicBool,
 }

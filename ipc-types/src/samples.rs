@@ -554,6 +554,16 @@ pub struct CtlReply {
     pub config_digest: u64,
     /// Path of that file, UTF-8, zero-padded (cut at 128 bytes).
     pub config_origin: [[u8; 32]; 4],
+    /// The daemon's CPU latency request ([`crate::rt_thread::CpuLatencyState`] as a byte).
+    pub cpu_latency: u8,
+    /// Padding, always zero.
+    pub _pad3: [u8; 3],
+    /// The OS error (`errno`) that kept the CPU latency request from being held, 0 when none.
+    pub cpu_latency_errno: i32,
+    /// The bound asked for, us (-1: off).
+    pub cpu_latency_us: i32,
+    /// Padding, always zero.
+    pub _pad4: u32,
 }
 
 impl CtlReply {

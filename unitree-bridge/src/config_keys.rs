@@ -131,6 +131,13 @@ pub const BRIDGE_KEYS: Keys = Keys {
         ),
         key("lock_memory", Some("false"), Allowed::Bool, Apply::Start, "mlockall the process"),
         key(
+            "cpu_latency_us",
+            Some("0"),
+            Allowed::int(-1, 100_000),
+            Apply::Start,
+            "CPU latency bound held for the process's life (PM QoS /dev/cpu_dma_latency): no core enters an idle state with a longer exit latency, us (-1: leave the idle governor alone; 0: no deep idle)",
+        ),
+        key(
             "rt_priority",
             None,
             Allowed::Rule("the old name of priority, 0..99; not both"),

@@ -109,12 +109,12 @@ fn run(args: Args, prepared: Box<Prepared>) -> anyhow::Result<()> {
         }
         Err(_) => anyhow::bail!("the loop thread did not start within 10 s"),
     };
-    match setup.pinned {
+    match &setup.pinned {
         Some(Ok(core)) => tracing::info!("loop thread pinned to core {core}"),
         Some(Err(e)) => tracing::warn!("{e}; running unpinned"),
         None => {}
     }
-    match setup.fifo {
+    match &setup.fifo {
         Some(Ok(p)) => tracing::info!("loop thread SCHED_FIFO priority {p}"),
         Some(Err(e)) => tracing::warn!("{e}; running SCHED_OTHER"),
         None => tracing::info!("controller.priority = 0: running SCHED_OTHER"),
@@ -125,11 +125,16 @@ fn run(args: Args, prepared: Box<Prepared>) -> anyhow::Result<()> {
     if let Err(e) = &setup.slack {
         tracing::warn!("{e}; default timer slack");
     }
+    if let Some(Err(e)) = &setup.cpu_latency {
+        tracing::warn!("{e} (continuing without it)");
+    }
+    // `setup` holds the CPU latency request until this function returns, i.e. until exit.
     let sd = SdNotify::from_env();
     tracing::info!(
-        "obqac-controller ready: {kind} at {:.1} Hz, ipc.prefix `{}`, idle until `obqac ctl start`",
+        "obqac-controller ready: {kind} at {:.1} Hz, ipc.prefix `{}`, CPU latency request {}, idle until `obqac ctl start`",
         1.0 / period,
-        cfg.ipc.prefix
+        cfg.ipc.prefix,
+        setup.cpu_latency_text()
     );
     sd.ready("idle (generation 1)");
     let mut sup =

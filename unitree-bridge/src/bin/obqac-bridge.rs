@@ -75,9 +75,12 @@ fn bridge(args: Args) -> Result<(), CliError> {
     };
 
     let stop = rt::termination_flag().context("installing SIGTERM/SIGINT handlers")?;
-    for w in obqac_ipc::rt_thread::setup_this_thread(cfg.rt_request()).failures() {
+    // Holds the CPU latency request until this function returns, i.e. until exit.
+    let rt_setup = obqac_ipc::rt_thread::setup_this_thread(cfg.rt_request());
+    for w in rt_setup.failures() {
         tracing::warn!("real-time setup: {w} (continuing without it)");
     }
+    tracing::info!("CPU latency request {}", rt_setup.cpu_latency_text());
 
     let source_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let source = measure_ns.map(|_| measure::spawn_command_source(ipc.clone(), source_stop.clone()));
@@ -102,5 +105,6 @@ fn bridge(args: Args) -> Result<(), CliError> {
             s.sent, s.received, s.crc_errors, s.overruns
         ))?;
     }
+    drop(rt_setup);
     Ok(())
 }

@@ -92,7 +92,7 @@ fn fake_go1(a: Args) -> Result<(), CliError> {
     }
     cfg.validate().map_err(CliError::overridden)?;
     let stop = rt::termination_flag().context("installing SIGTERM/SIGINT handlers")?;
-    let nothing = obqac_ipc::rt_thread::RtRequest { core: None, priority: 0, lock_memory: false };
+    let nothing = obqac_ipc::rt_thread::RtRequest::NOTHING;
     for w in obqac_ipc::rt_thread::setup_this_thread(nothing).failures() {
         tracing::warn!("real-time setup: {w}");
     }

@@ -105,6 +105,9 @@ pub struct BridgeConfig {
     pub priority: Option<i64>,
     /// `mlockall` the process.
     pub lock_memory: bool,
+    /// CPU latency request held while the bridge runs (`/dev/cpu_dma_latency`), us; -1 leaves the
+    /// idle governor alone. Same name as `controller.cpu_latency_us`.
+    pub cpu_latency_us: i64,
     /// The old name of `priority` (still read; setting both is an error).
     pub rt_priority: Option<i64>,
     /// The old name of `core`, with -1 for "not pinned" (still read; setting both is an error).
@@ -134,6 +137,7 @@ impl Default for BridgeConfig {
             core: None,
             priority: None,
             lock_memory: false,
+            cpu_latency_us: 0,
             rt_priority: None,
             cpu: None,
         }
@@ -176,6 +180,7 @@ impl Validate for BridgeConfig {
         if let Some(p) = self.priority {
             BRIDGE_KEYS.integer("priority", p)?;
         }
+        BRIDGE_KEYS.integer("cpu_latency_us", self.cpu_latency_us)?;
         if let Some(p) = self.rt_priority {
             check_int("bridge.rt_priority", p, 0, 99)?;
             if self.priority.is_some() {
@@ -197,7 +202,12 @@ impl BridgeConfig {
     pub fn rt_request(&self) -> obqac_ipc::rt_thread::RtRequest {
         let core = self.core.or(self.cpu.filter(|c| *c >= 0)).map(|c| c as usize);
         let priority = self.priority.or(self.rt_priority).unwrap_or(0) as i32;
-        obqac_ipc::rt_thread::RtRequest { core, priority, lock_memory: self.lock_memory }
+        obqac_ipc::rt_thread::RtRequest {
+            core,
+            priority,
+            lock_memory: self.lock_memory,
+            cpu_latency_us: self.cpu_latency_us as i32,
+        }
     }
 
     /// The limits actually applied: the configured ones, capped by the gait's own.
