@@ -13,6 +13,7 @@ use obqac_ipc::{
 use super::{CliError, load_config};
 use obqac_daemon::prepared::Prepared;
 use obqac_daemon::reload::cause_names;
+use obqac_ipc::rt_thread::CpuLatencyState;
 
 /// The operator's verbs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -105,6 +106,7 @@ pub fn status_text(r: &CtlReply) -> String {
         ),
         format!("config file    {} (digest {:016x})", r.origin(), r.config_digest),
         format!("recorder       {}", recorder_text(r)),
+        format!("cpu latency    {}", cpu_latency_text(r)),
     ]
     .join("\n")
 }
@@ -121,6 +123,12 @@ pub fn recorder_text(r: &CtlReply) -> String {
         RecorderState::Stopped => "stopped (see the daemon's log)".into(),
         s => s.name().into(),
     }
+}
+
+/// The daemon's CPU latency request in words: "held (0 us)", "off (cpu_latency_us = -1)" or
+/// "not held: no permission (Permission denied; asked 0 us)".
+pub fn cpu_latency_text(r: &CtlReply) -> String {
+    CpuLatencyState::from_u8(r.cpu_latency).describe(r.cpu_latency_errno, r.cpu_latency_us)
 }
 
 fn reply_json(r: &CtlReply) -> serde_json::Value {
@@ -152,6 +160,9 @@ fn reply_json(r: &CtlReply) -> serde_json::Value {
         "config_file": r.origin(),
         "config_digest": format!("{:016x}", r.config_digest),
         "recorder": recorder_text(r),
+        "cpu_latency": cpu_latency_text(r),
+        "cpu_latency_held": r.cpu_latency == CpuLatencyState::Held as u8,
+        "cpu_latency_us": r.cpu_latency_us,
     })
 }
 
