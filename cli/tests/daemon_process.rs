@@ -684,6 +684,31 @@ fn a_recorder_stopped_by_a_write_error_is_shown_in_ctl_status() {
 }
 
 #[test]
+fn ctl_status_and_the_start_up_line_say_whether_the_cpu_latency_request_is_held() {
+    let d = Daemon::start("cpulat", "cpu_latency_us = 50\n");
+    let log = d.log();
+    let ready = log.lines().find(|l| l.contains("obqac-controller ready")).expect(&log);
+    assert!(
+        ready.contains("CPU latency request held (50 us)")
+            || ready.contains("CPU latency request not held: "),
+        "{ready}"
+    );
+    let (_, out, _) = d.ctl_cli("status");
+    let line = out.lines().find(|l| l.starts_with("cpu latency")).unwrap_or_else(|| panic!("{out}"));
+    let held = line == "cpu latency    held (50 us)";
+    assert!(held || line.starts_with("cpu latency    not held: "), "{line}");
+    let r = d.ctl(CtlCommand::Status);
+    assert_eq!((r.cpu_latency_us, r.cpu_latency == 1), (50, held));
+    if !held {
+        assert!(log.contains("CPU latency request of 50 us not held"), "{log}");
+    }
+    drop(d);
+    let off = Daemon::start("cpulatoff", "cpu_latency_us = -1\n");
+    let (_, out, _) = off.ctl_cli("status");
+    assert!(out.contains("cpu latency    off (cpu_latency_us = -1)"), "{out}");
+}
+
+#[test]
 fn ctl_output_into_a_closed_pipe_ends_quietly() {
     let d = Daemon::start("pipe", "");
     for args in [&["ctl", "--config"][..], &["ctl", "--json", "--config"][..]] {
