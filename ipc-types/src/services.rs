@@ -23,7 +23,7 @@ use crate::samples::{
 
 /// Version of the sample layouts; it is part of every service name, so processes of different
 /// versions never connect.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// The iceoryx2 service flavour every process uses (inter-process shared memory, ports not `Send`).
 pub type Svc = ipc::Service;
