@@ -30,7 +30,13 @@ struct Daemon {
     /// fails the test if anything stays. (The test's own ports are locals declared after the
     /// daemon, so they are closed before.)
     _guard: PrefixGuard,
+    /// One daemon at a time in this test binary (dropped last): several tracking daemons and their
+    /// observers at once on a 2-core machine starve an observer thread, which then misses samples
+    /// that the daemon did publish.
+    _serial: std::sync::MutexGuard<'static, ()>,
 }
+
+static ONE_DAEMON: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// The test config: `extra` goes into `[controller]` (and may open further sections after it).
 /// Wake-up lateness is tolerated up to one period: host preemption on a shared 2-core VM makes
@@ -52,6 +58,7 @@ impl Daemon {
 
     /// [`Self::start`], with `adjust` applied to the daemon's command first.
     fn start_with(name: &str, controller_extra: &str, adjust: impl FnOnce(&mut Command)) -> Self {
+        let serial = ONE_DAEMON.lock().unwrap_or_else(|e| e.into_inner());
         let prefix = format!("t_daemon_{name}_{}", std::process::id());
         let dir = std::env::temp_dir().join(&prefix);
         let _ = std::fs::remove_dir_all(&dir);
@@ -74,6 +81,7 @@ impl Daemon {
             config,
             _guard: PrefixGuard::new(&prefix),
             ipc: IpcConfig { prefix },
+            _serial: serial,
         };
         d.wait_ready();
         d
