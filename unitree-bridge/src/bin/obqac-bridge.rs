@@ -80,7 +80,9 @@ fn bridge(args: Args) -> Result<(), CliError> {
     for w in rt_setup.failures() {
         tracing::warn!("real-time setup: {w} (continuing without it)");
     }
-    tracing::info!("CPU latency request {}", rt_setup.cpu_latency_text());
+    // Debug, not info: a runtime failure (a bad bind address) must stay one line on stderr; a
+    // request that is not held is a warning above.
+    tracing::debug!("CPU latency request {}", rt_setup.cpu_latency_text());
 
     let source_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let source = measure_ns.map(|_| measure::spawn_command_source(ipc.clone(), source_stop.clone()));
