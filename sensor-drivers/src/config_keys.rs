@@ -1,6 +1,29 @@
 //! The declared keys of the sections this crate owns (see [`obqac_ipc::config::schema`]).
 
-use obqac_ipc::config::schema::{Allowed, Apply, Keys, key};
+use obqac_ipc::config::schema::{Allowed, Apply, Key, Keys, key};
+
+// The serial-port keys `[gps]` and `[imu]` share, declared once.
+const STATUS_PERIOD_KEY: Key = key(
+    "status_period_s",
+    Some("1.0"),
+    Allowed::closed(0.05, 60.0),
+    Apply::Start,
+    "Period of the driver-status sample, s",
+);
+const REOPEN_MIN_KEY: Key = key(
+    "reopen_min_s",
+    Some("0.1"),
+    Allowed::closed(0.01, 10.0),
+    Apply::Start,
+    "First reopen delay after the port failed, s",
+);
+const REOPEN_MAX_KEY: Key = key(
+    "reopen_max_s",
+    Some("2.0"),
+    Allowed::Rule("a finite number in [reopen_min_s, 60]"),
+    Apply::Start,
+    "Longest reopen delay, s",
+);
 
 /// The declared keys of `[gps]`.
 pub const GPS_KEYS: Keys = Keys {
@@ -70,27 +93,9 @@ pub const GPS_KEYS: Keys = Keys {
             Apply::Start,
             "A GST older than this (UTC, relative to the GGA) is not attached to a fix, s",
         ),
-        key(
-            "status_period_s",
-            Some("1.0"),
-            Allowed::closed(0.05, 60.0),
-            Apply::Start,
-            "Period of the driver-status sample, s",
-        ),
-        key(
-            "reopen_min_s",
-            Some("0.1"),
-            Allowed::closed(0.01, 10.0),
-            Apply::Start,
-            "First reopen delay after the port failed, s",
-        ),
-        key(
-            "reopen_max_s",
-            Some("2.0"),
-            Allowed::Rule("a finite number in [reopen_min_s, 60]"),
-            Apply::Start,
-            "Longest reopen delay, s",
-        ),
+        STATUS_PERIOD_KEY,
+        REOPEN_MIN_KEY,
+        REOPEN_MAX_KEY,
     ],
 };
 
@@ -148,27 +153,9 @@ pub const IMU_KEYS: Keys = Keys {
             Apply::Start,
             "Seconds to wait for each register reply",
         ),
-        key(
-            "status_period_s",
-            Some("1.0"),
-            Allowed::closed(0.05, 60.0),
-            Apply::Start,
-            "Period of the driver-status sample, s",
-        ),
-        key(
-            "reopen_min_s",
-            Some("0.1"),
-            Allowed::closed(0.01, 10.0),
-            Apply::Start,
-            "First reopen delay after the port failed, s",
-        ),
-        key(
-            "reopen_max_s",
-            Some("2.0"),
-            Allowed::Rule("a finite number in [reopen_min_s, 60]"),
-            Apply::Start,
-            "Longest reopen delay, s",
-        ),
+        STATUS_PERIOD_KEY,
+        REOPEN_MIN_KEY,
+        REOPEN_MAX_KEY,
         key(
             "accept_ascii_without_checksum",
             Some("false"),

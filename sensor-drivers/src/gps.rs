@@ -39,13 +39,12 @@ impl Gate {
     /// True when a fix of `quality` with `correction_age` may be used for control. Never for
     /// quality 0: NavCom repeats the last position with quality 0 when the fix is lost.
     pub fn accepts(&self, quality: u8, correction_age_s: Option<f64>) -> bool {
-        let rank = quality_rank(quality);
-        if rank == 0 || rank < quality_rank(self.min_quality) {
+        if !obqac_core::gnss::passes(quality, self.min_quality) {
             return false;
         }
         match correction_age_s {
             Some(age) => age <= self.max_correction_age_s,
-            None => !(self.require_correction_age && rank >= 2),
+            None => !(self.require_correction_age && quality_rank(quality) >= 2),
         }
     }
 }

@@ -14,7 +14,9 @@
 //! cross-track error entirely; heading east it integrates the along-track error. Here both
 //! components are integrated with the correct rotation, and the reference moves over the horizon.
 
-use super::MAX_HORIZON;
+use super::{
+    MAX_HORIZON, MAX_ITERATIONS_KEY, QP_MAX_ITERATIONS_KEY, SCHEME_KEY, SQP_TOLERANCE_KEY, TIME_BUDGET_KEY,
+};
 use crate::config::schema::{Allowed, Apply, Keys, key};
 use crate::config::{ConfigError, Validate};
 use serde::{Deserialize, Serialize};
@@ -147,35 +149,11 @@ pub const INMPC_KEYS: Keys = Keys {
             Apply::Reload,
             "Anti-windup clamp on each integral state, m s (absent: no clamp, as the authors)",
         ),
-        key("scheme", Some("\"rti\""), Allowed::OneOf(&["rti", "sqp"]), Apply::Reload, "\"rti\" or \"sqp\""),
-        key(
-            "max_iterations",
-            Some("10"),
-            Allowed::int(1, 100),
-            Apply::Reload,
-            "Full SQP: QPs per step at most",
-        ),
-        key(
-            "sqp_tolerance",
-            Some("0.0001"),
-            Allowed::positive(1.0),
-            Apply::Reload,
-            "Full SQP: stop when no planned command moves by more than this",
-        ),
-        key(
-            "qp_max_iterations",
-            Some("50"),
-            Allowed::int(1, 1000),
-            Apply::Reload,
-            "Interior-point iterations per QP at most",
-        ),
-        key(
-            "time_budget_s",
-            Some("0.025"),
-            Allowed::positive(10.0),
-            Apply::Reload,
-            "Wall-clock cap of one step, s",
-        ),
+        SCHEME_KEY,
+        MAX_ITERATIONS_KEY,
+        SQP_TOLERANCE_KEY,
+        QP_MAX_ITERATIONS_KEY,
+        TIME_BUDGET_KEY,
     ],
 };
 

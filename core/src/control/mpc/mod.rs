@@ -29,7 +29,7 @@ pub(crate) mod qp;
 use std::time::Duration;
 
 use crate::config::ConfigError;
-use crate::config::schema::Keys;
+use crate::config::schema::{Allowed, Apply, Key, Keys, key};
 
 use super::{Controller, Limits, Obqac, ObqacGains, StepInput, StepOutput};
 use crate::model::{Control, State, THETA, step, wrap_angle};
@@ -37,6 +37,38 @@ use crate::time::Clock;
 pub use inmpc::InmpcConfig;
 pub use nmpc::{NmpcConfig, Scheme};
 use qp::{HorizonQp, NI, QpData, QpShape};
+
+// The solver keys `[nmpc]` and `[inmpc]` share, declared once.
+pub(crate) const SCHEME_KEY: Key = key(
+    "scheme",
+    Some("\"rti\""),
+    Allowed::OneOf(&["rti", "sqp"]),
+    Apply::Reload,
+    "\"rti\" (one QP per step) or \"sqp\" (sequential QP to convergence)",
+);
+pub(crate) const MAX_ITERATIONS_KEY: Key =
+    key("max_iterations", Some("10"), Allowed::int(1, 100), Apply::Reload, "Full SQP: QPs per step at most");
+pub(crate) const SQP_TOLERANCE_KEY: Key = key(
+    "sqp_tolerance",
+    Some("0.0001"),
+    Allowed::positive(1.0),
+    Apply::Reload,
+    "Full SQP: stop when no planned command moves by more than this",
+);
+pub(crate) const QP_MAX_ITERATIONS_KEY: Key = key(
+    "qp_max_iterations",
+    Some("50"),
+    Allowed::int(1, 1000),
+    Apply::Reload,
+    "Interior-point iterations per QP at most",
+);
+pub(crate) const TIME_BUDGET_KEY: Key = key(
+    "time_budget_s",
+    Some("0.025"),
+    Allowed::positive(10.0),
+    Apply::Reload,
+    "Wall-clock cap of one step, s",
+);
 
 /// Longest horizon accepted (the simulator keeps this many look-ahead references).
 pub const MAX_HORIZON: usize = 200;

@@ -1,7 +1,9 @@
 //! `[nmpc]`: the NMPC baseline's configuration. Default weights are the authors'
 //! (`init_mpcCasadi`, reordered to the state order `(theta, x, y, z)`).
 
-use super::MAX_HORIZON;
+use super::{
+    MAX_HORIZON, MAX_ITERATIONS_KEY, QP_MAX_ITERATIONS_KEY, SCHEME_KEY, SQP_TOLERANCE_KEY, TIME_BUDGET_KEY,
+};
 use crate::config::schema::{Allowed, Apply, Keys, key};
 use crate::config::{ConfigError, Validate};
 use serde::{Deserialize, Serialize};
@@ -115,40 +117,10 @@ pub const NMPC_KEYS: Keys = Keys {
             Apply::Reload,
             "Command weight diagonal on (omega_z, v_x, v_y, v_z)",
         ),
-        key(
-            "scheme",
-            Some("\"rti\""),
-            Allowed::OneOf(&["rti", "sqp"]),
-            Apply::Reload,
-            "\"rti\" (one QP per step) or \"sqp\" (sequential QP to convergence)",
-        ),
-        key(
-            "max_iterations",
-            Some("10"),
-            Allowed::int(1, 100),
-            Apply::Reload,
-            "Full SQP: QPs per step at most",
-        ),
-        key(
-            "sqp_tolerance",
-            Some("0.0001"),
-            Allowed::positive(1.0),
-            Apply::Reload,
-            "Full SQP: stop when no planned command moves by more than this",
-        ),
-        key(
-            "qp_max_iterations",
-            Some("50"),
-            Allowed::int(1, 1000),
-            Apply::Reload,
-            "Interior-point iterations per QP at most",
-        ),
-        key(
-            "time_budget_s",
-            Some("0.025"),
-            Allowed::positive(10.0),
-            Apply::Reload,
-            "Wall-clock cap of one step, s",
-        ),
+        SCHEME_KEY,
+        MAX_ITERATIONS_KEY,
+        SQP_TOLERANCE_KEY,
+        QP_MAX_ITERATIONS_KEY,
+        TIME_BUDGET_KEY,
     ],
 };
