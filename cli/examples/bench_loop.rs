@@ -5,14 +5,23 @@
 //! on, publishes fake odometry at 100 Hz, starts tracking, lets it run, stops it with SIGTERM and
 //! then reads the recording: wake-up lateness, wake -> command published, pose sample available ->
 //! command published, deadline misses; RSS and CPU of the daemon from /proc.
+//!
+//! Before and after the daemon's run, for as long as it, it measures the platform's floor: a bare
+//! thread with the loop's real-time set-up (`[controller]` core, priority, memory lock, CPU latency
+//! request) sleeping on an absolute grid of the loop's period ([`obqac_ipc::rt_floor`]). It prints
+//! both and the daemon's lateness over the pooled floor, against the targets (p50 <= 1.3 x,
+//! p99 <= 1.5 x; pose -> command p99 <= 0.4 ms).
 
 use std::time::{Duration, Instant};
 
 use obqac::commands::report::loop_stats;
+use obqac_daemon::prepared::DaemonConfig;
 use obqac_daemon::recorder;
+use obqac_daemon::runtime::rt_request;
 use obqac_daemon::telemetry::flags;
+use obqac_ipc::rt_floor::{self, Floor, ratio};
 use obqac_ipc::services::ROBOT_STATE;
-use obqac_ipc::{CtlCommand, IpcConfig, RobotState, TopicPublisher, create_node, mono_ns};
+use obqac_ipc::{ConfigFile, CtlCommand, IpcConfig, RobotState, TopicPublisher, create_node, mono_ns};
 
 fn proc_stat(pid: u32) -> (u64, u64) {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
@@ -50,6 +59,15 @@ fn main() {
         ),
     )
     .unwrap();
+    let daemon_cfg = DaemonConfig::from_file(&ConfigFile::load(&config).unwrap()).unwrap();
+    let request = rt_request(daemon_cfg.controller());
+    let period_ns = (daemon_cfg.controller().period_s * 1e9).round() as u64;
+    let floor = |when: &str| -> Floor {
+        let f = rt_floor::measure(request, period_ns, secs * 1_000_000_000).unwrap();
+        println!("floor {when}: {f}");
+        f
+    };
+    let before = floor("before");
     let exe = std::env::current_exe().unwrap();
     let daemon = exe.parent().unwrap().parent().unwrap().join("obqac-controller");
     let mut child = std::process::Command::new(&daemon)
@@ -151,6 +169,21 @@ fn main() {
     println!(
         "deadline misses {}, skipped slots {}, record gaps {}; RSS {} KiB (max sampled {} KiB); CPU {:.2} % of one core",
         stats.deadline_misses, stats.skipped_slots, stats.gaps, rss, rss_max, cpu
+    );
+    let after = floor("after");
+    let floor = before.pooled(&after).lateness();
+    let mut late_again: Vec<u64> = rec.cycles.iter().map(|c| c.lateness_ns).collect();
+    let ours = rt_floor::Percentiles::of(&mut late_again);
+    println!(
+        "floor (pooled) lateness us: p50 {:.1} p99 {:.1}; controller / floor: p50 {:.2}x (target <= 1.3x) p99 {:.2}x (target <= 1.5x)",
+        us(floor.p50),
+        us(floor.p99),
+        ratio(ours.p50, floor.p50),
+        ratio(ours.p99, floor.p99)
+    );
+    println!(
+        "pose at the grid instant -> command p99 {:.0} us (target <= 400 us)",
+        us(pct(&mut avail, 99.0))
     );
     let log = std::fs::read_to_string(dir.join("daemon.log")).unwrap_or_default();
     for l in log.lines().filter(|l| l.contains("WARN") || l.contains("SCHED") || l.contains("pinned")) {

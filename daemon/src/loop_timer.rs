@@ -9,22 +9,7 @@ pub struct LoopTimer {
     next_ns: u64,
 }
 
-/// Sleeps until the absolute monotonic time `t_ns`; a signal (EINTR) only makes it sleep again.
-pub fn sleep_until(t_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (t_ns % 1_000_000_000) as _,
-    };
-    loop {
-        // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null with TIMER_ABSTIME.
-        let rc = unsafe {
-            libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut())
-        };
-        if rc != libc::EINTR {
-            return;
-        }
-    }
-}
+pub use obqac_ipc::rt_floor::sleep_until;
 
 impl LoopTimer {
     /// A grid whose first slot is `first_ns`.

@@ -184,6 +184,17 @@ impl RtLoop {
 /// process's CPU latency request: the receiver keeps it until the process exits.
 pub type Ready = Result<RtSetup, String>;
 
+/// The loop thread's real-time set-up, from `[controller]` (also what `bench_loop` gives the
+/// platform-floor thread it measures beside the loop).
+pub fn rt_request(c: &obqac_core::setup::ControllerConfig) -> RtRequest {
+    RtRequest {
+        core: c.core,
+        priority: c.priority,
+        lock_memory: c.lock_memory,
+        cpu_latency_us: c.cpu_latency_us,
+    }
+}
+
 /// Spawns the loop thread: it opens the ports, sets itself up for real time, reports through
 /// `ready`, then runs until shutdown.
 pub fn spawn(
@@ -203,13 +214,7 @@ pub fn spawn(
                 return;
             }
         };
-        let c = prepared.cfg.controller();
-        let request = RtRequest {
-            core: c.core,
-            priority: c.priority,
-            lock_memory: c.lock_memory,
-            cpu_latency_us: c.cpu_latency_us,
-        };
+        let request = rt_request(prepared.cfg.controller());
         let rt = RtLoop::new(ports, prepared, telemetry, Arc::clone(&shared), handover, SdNotify::from_env());
         let setup = setup_this_thread(request);
         // Before the ready message: `ctl status` reports the request from the first cycle on.

@@ -320,11 +320,21 @@ fn measure_mode_reports_send_jitter_and_command_latency() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
-    for key in ["send_period_jitter: n=", "send_lateness: n=", "command_to_wire_latency: n="] {
+    for key in [
+        "send_period_jitter: n=",
+        "send_lateness: n=",
+        "command_to_wire_latency: n=",
+        "floor_period_jitter: n=",
+        "floor_lateness: n=",
+    ] {
         let line =
             text.lines().find(|l| l.starts_with(key)).unwrap_or_else(|| panic!("{key} missing:\n{text}"));
         let n: usize = line[key.len()..].split_whitespace().next().unwrap().parse().unwrap();
         assert!(n >= 10, "{line}");
+    }
+    // The floor runs before and after, each as long as the run, and the ratio is printed.
+    for key in ["floor_before: 500 Hz,", "floor_after: 500 Hz,", "send_period_jitter_vs_floor: p50 "] {
+        assert!(text.lines().any(|l| l.starts_with(key)), "{key} missing:\n{text}");
     }
 }
 

@@ -9,6 +9,7 @@ use std::sync::atomic::Ordering;
 
 use anyhow::Context;
 use clap::Parser;
+use obqac_ipc::rt_floor::{self, Floor};
 use obqac_ipc::sd_notify::SdNotify;
 use obqac_ipc::{IpcConfig, Validate, config::load_or_default};
 use obqac_unitree::bridge::{BridgeConfig, RunOptions, measure, run};
@@ -37,7 +38,8 @@ struct Args {
     #[arg(long, value_name = "HZ")]
     rate_hz: Option<f64>,
     /// Run for SECONDS with an internal 50 Hz command source, then print send-period jitter and
-    /// command-to-wire latency and exit.
+    /// command-to-wire latency beside the platform's floor (a bare thread with the same set-up and
+    /// period, SECONDS before and SECONDS after the run) and exit.
     #[arg(long, value_name = "SECONDS")]
     measure: Option<f64>,
     /// Validate the configuration, print the effective [bridge] section and exit.
@@ -84,6 +86,14 @@ fn bridge(args: Args) -> Result<(), CliError> {
     // request that is not held is a warning above.
     tracing::debug!("CPU latency request {}", rt_setup.cpu_latency_text());
 
+    // The platform's floor at the bridge's period, set-up and duration, before and after the run.
+    let floor = |when| -> Result<Option<Floor>, CliError> {
+        let Some(ns) = measure_ns else { return Ok(None) };
+        let f = rt_floor::measure(cfg.rt_request(), cfg.period_ns(), ns)
+            .with_context(|| format!("measuring the platform's floor {when} the run"))?;
+        Ok(Some(f))
+    };
+    let before = floor("before")?;
     let source_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let source = measure_ns.map(|_| measure::spawn_command_source(ipc.clone(), source_stop.clone()));
     let opts = RunOptions { stop, measure_ns, sd: std::sync::Arc::new(SdNotify::from_env()) };
@@ -101,9 +111,14 @@ fn bridge(args: Args) -> Result<(), CliError> {
         let _ = h.join();
     }
     if let Some(report) = summary.measure {
+        let after = floor("after")?;
         let s = summary.stats;
+        let floor_text = match (&before, &after) {
+            (Some(b), Some(a)) => measure::floor_report(&report, b, a),
+            _ => String::new(),
+        };
         cli::print_stdout(&format!(
-            "{report}packets: sent={} received={} crc_errors={} overruns={}\n",
+            "{report}packets: sent={} received={} crc_errors={} overruns={}\n{floor_text}",
             s.sent, s.received, s.crc_errors, s.overruns
         ))?;
     }

@@ -11,6 +11,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use obqac_ipc::rt_floor::{Floor, ratio};
 use obqac_ipc::services::VELOCITY_COMMAND;
 use obqac_ipc::{IpcConfig, TopicPublisher, VelocityCommand, create_node, mono_ns};
 use rand::{Rng, SeedableRng};
@@ -70,30 +71,7 @@ impl Recorder {
     }
 }
 
-/// Count, median, p99 and max of a sample, ns.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Percentiles {
-    /// Samples.
-    pub n: usize,
-    /// Median.
-    pub p50: u64,
-    /// 99th percentile.
-    pub p99: u64,
-    /// Maximum.
-    pub max: u64,
-}
-
-impl Percentiles {
-    /// Sorts `v` and takes the nearest-rank percentiles.
-    pub fn of(v: &mut [u64]) -> Self {
-        if v.is_empty() {
-            return Self::default();
-        }
-        v.sort_unstable();
-        let at = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
-        Self { n: v.len(), p50: at(0.5), p99: at(0.99), max: v[v.len() - 1] }
-    }
-}
+pub use obqac_ipc::rt_floor::Percentiles;
 
 /// The measurement's result.
 #[derive(Debug, Clone, Copy)]
@@ -110,22 +88,35 @@ pub struct MeasureReport {
 
 impl std::fmt::Display for MeasureReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let us = |ns: u64| ns as f64 / 1000.0;
-        let line = |f: &mut std::fmt::Formatter<'_>, name: &str, p: &Percentiles| {
-            writeln!(
-                f,
-                "{name}: n={} p50={:.1}us p99={:.1}us max={:.1}us",
-                p.n,
-                us(p.p50),
-                us(p.p99),
-                us(p.max)
-            )
-        };
         writeln!(f, "rate: {:.1} Hz", 1e9 / self.period_ns as f64)?;
-        line(f, "send_period_jitter", &self.jitter)?;
-        line(f, "send_lateness", &self.lateness)?;
-        line(f, "command_to_wire_latency", &self.latency)
+        writeln!(f, "{}", line("send_period_jitter", &self.jitter))?;
+        writeln!(f, "{}", line("send_lateness", &self.lateness))?;
+        writeln!(f, "{}", line("command_to_wire_latency", &self.latency))
     }
+}
+
+/// One report line: `name: n=.. p50=..us p99=..us max=..us`.
+fn line(name: &str, p: &Percentiles) -> String {
+    let us = |ns: u64| ns as f64 / 1000.0;
+    format!("{name}: n={} p50={:.1}us p99={:.1}us max={:.1}us", p.n, us(p.p50), us(p.p99), us(p.max))
+}
+
+/// The platform-floor part of the report: the bare thread's runs before and after the bridge's,
+/// pooled, and the bridge's figures over the pooled floor (the target: jitter p99 <= 1.5 x).
+pub fn floor_report(report: &MeasureReport, before: &Floor, after: &Floor) -> String {
+    let floor = before.pooled(after);
+    let (jitter, lateness) = (floor.jitter(), floor.lateness());
+    format!(
+        "floor_before: {before}\nfloor_after: {after}\n{}\n{}\n\
+         send_period_jitter_vs_floor: p50 {:.2}x p99 {:.2}x (target p99 <= 1.5x)\n\
+         send_lateness_vs_floor: p50 {:.2}x p99 {:.2}x\n",
+        line("floor_period_jitter", &jitter),
+        line("floor_lateness", &lateness),
+        ratio(report.jitter.p50, jitter.p50),
+        ratio(report.jitter.p99, jitter.p99),
+        ratio(report.lateness.p50, lateness.p50),
+        ratio(report.lateness.p99, lateness.p99),
+    )
 }
 
 /// Publishes forward-walk commands at about 50 Hz with a random phase until `stop` is set.
@@ -155,14 +146,6 @@ pub fn spawn_command_source(ipc: IpcConfig, stop: Arc<AtomicBool>) -> std::threa
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn percentiles_are_nearest_rank() {
-        let mut v: Vec<u64> = (1..=100).rev().collect();
-        let p = Percentiles::of(&mut v);
-        assert_eq!((p.n, p.p50, p.p99, p.max), (100, 50, 99, 100));
-        assert_eq!(Percentiles::of(&mut []), Percentiles::default());
-    }
 
     #[test]
     fn jitter_counts_only_consecutive_slots() {
