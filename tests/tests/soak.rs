@@ -1,6 +1,7 @@
 //! A long run of the whole stack (ignored by default; run it with
 //! `cargo test --release -p obqac-hil-tests --test soak -- --ignored --nocapture`, optionally with
-//! `OBQAC_SOAK_S=600`): zero missed deadlines, no memory growth of the controller, loop statistics.
+//! `OBQAC_SOAK_S=600`): zero missed deadlines, no memory growth of the controller, loop statistics,
+//! with the controller and the bridge at the deployment's real-time set-up (needs the rights).
 
 mod common;
 
@@ -24,7 +25,11 @@ fn ten_minutes_of_tracking_without_a_missed_deadline_or_memory_growth() {
     let _x = common::exclusive();
     let secs: f64 = std::env::var("OBQAC_SOAK_S").ok().and_then(|v| v.parse().ok()).unwrap_or(600.0);
     let laps = (secs * 0.35 / 12.566).ceil() as u32 + 1;
-    let mut h = common::launch("soak", Scenario::FieldCircle, &[&format!("[path]\nlaps = {laps}\n")], 11);
+    // The deployment's real-time set-up (systemd/obqac.toml), not the HIL tests' SCHED_OTHER: a
+    // soak that asks for zero missed deadlines measures the loop as it runs on the robot.
+    let rt = "[controller]\ncore = 1\npriority = 80\nlock_memory = true\ncpu_latency_us = 0\n\
+              [bridge]\npriority = 80\nlock_memory = true\ncpu_latency_us = 0\n";
+    let mut h = common::launch("soak", Scenario::FieldCircle, &[&format!("[path]\nlaps = {laps}\n"), rt], 11);
     h.start_tracking();
     h.run_for(Duration::from_secs(5));
     let pid = h.stack.proc("obqac-controller").unwrap().pid();
