@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # Installs (or with --uninstall removes) the obqac stack on the Go1's companion computer:
 # the obqac user, the binaries, the units, the udev rule that lets the obqac group hold a CPU
-# latency request (/dev/cpu_dma_latency) and /etc/obqac/obqac.toml. Idempotent.
+# latency request (/dev/cpu_dma_latency), /etc/obqac/obqac.toml and the Foxglove layout
+# (/etc/obqac/foxglove-layout.json, to import into Foxglove). Idempotent.
 # Usage: sudo systemd/install.sh [--bin-dir target/release] [--uninstall]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 bin_dir="$here/../target/release"
 prefix=/usr/local/bin
-units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-controller.service obqac.target)
-bins=(obqac obqac-gps obqac-imu obqac-bridge obqac-controller)
+units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-controller.service obqac-live.service obqac.target)
+bins=(obqac obqac-gps obqac-imu obqac-bridge obqac-controller obqac-live)
 udev_rule=99-obqac-cpu-dma-latency.rules
 uninstall=0
 while [ $# -gt 0 ]; do
@@ -40,6 +41,7 @@ id obqac >/dev/null 2>&1 || useradd --system --gid obqac --groups dialout --home
 usermod -a -G dialout obqac
 for b in "${bins[@]}"; do install -m 0755 "$bin_dir/$b" "$prefix/$b"; done
 install -d -m 0750 -o root -g obqac /etc/obqac
+install -m 0644 "$here/foxglove-layout.json" /etc/obqac/foxglove-layout.json
 [ -f /etc/obqac/obqac.toml ] || install -m 0640 -o root -g obqac "$here/obqac.toml" /etc/obqac/obqac.toml
 "$prefix/obqac" config check /etc/obqac/obqac.toml
 install -d -m 0750 -o obqac -g obqac /var/lib/obqac /var/lib/obqac/recordings
@@ -51,5 +53,5 @@ if command -v udevadm >/dev/null; then
   udevadm trigger --action=change /dev/cpu_dma_latency 2>/dev/null || true
 fi
 systemctl daemon-reload
-systemctl enable obqac.target "${units[@]:0:4}"
+systemctl enable obqac.target "${units[@]:0:5}"
 echo "installed; start with: systemctl start obqac.target"

@@ -6,7 +6,7 @@
 //! (preallocated scratch), the histograms and the state machine touch only owned memory.
 
 use obqac_ipc::{
-    ControllerState, ControllerStatus, CtlCommand, CtlOutcome, CtlReply, CtlRequest, VelocityCommand,
+    ControllerState, ControllerStatus, CtlCommand, CtlOutcome, CtlReply, CtlRequest, GnssFix, VelocityCommand,
 };
 
 use super::pose::{self, Inputs, Pose};
@@ -94,6 +94,11 @@ pub fn resume_index(
         }
     }
     best.1
+}
+
+/// Latitude, longitude and ellipsoidal height of the newest fix, for the record (NaN: none).
+fn gnss_llh(fix: Option<&GnssFix>) -> [f64; 3] {
+    fix.map_or([f64::NAN; 3], |f| [f.lat_deg, f.lon_deg, f.alt_msl_m + f.geoid_sep_m])
 }
 
 /// The newest stamps of the inputs, for the record.
@@ -512,6 +517,8 @@ impl Engine {
             input_seq: input_seqs(&self.inputs),
             overruns: self.overruns,
             missed_cycles: self.missed_cycles,
+            gnss_llh: gnss_llh(self.inputs.gnss.as_ref()),
+            gnss_sigma_enu: self.inputs.gnss.map_or([f64::NAN; 3], |f| f.sigma_enu),
         };
         self.last_status = status;
         if missed {

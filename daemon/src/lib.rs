@@ -17,3 +17,4 @@ pub mod reload;
 pub mod runtime;
 pub mod state_machine;
 pub mod telemetry;
+pub mod view;

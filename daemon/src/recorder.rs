@@ -1,7 +1,10 @@
 //! The recorder: every cycle record (and every event) of the loop into MCAP files with JSON
-//! schemas (viewable in Foxglove), optionally CSV beside them, with size-based rotation. Each file
-//! starts with the effective configuration as a `config` metadata record, so a file on its own
-//! can be reported and replayed. Runs on the non-RT thread only.
+//! schemas, optionally CSV beside them, with size-based rotation. Each file starts with the
+//! effective configuration as a `config` metadata record, so a file on its own can be reported and
+//! replayed. Beside the records it writes the live view's Foxglove channels ([`super::view`]: the
+//! poses, `/tf`, the path, the GNSS fix, command, errors, state, timing, input ages), built from the
+//! same cycle records, so a recording opens in Foxglove with the live view's layout. Runs on the
+//! non-RT thread only: the loop hands over its records as before and does no extra work.
 
 use obqac_ipc::config::schema::{Allowed, Apply, Keys, key};
 use std::collections::BTreeMap;
@@ -13,6 +16,7 @@ use obqac_ipc::config::{ConfigError, Validate};
 use serde::{Deserialize, Serialize};
 
 use super::telemetry::CycleRecord;
+use super::view;
 
 /// The smallest `recorder.max_file_mb`.
 pub const MIN_FILE_MB: f64 = 1.0;
@@ -141,8 +145,20 @@ struct OpenFile {
     csv: Option<BufWriter<File>>,
     cycle_channel: u16,
     event_channel: u16,
+    /// The view's channels by topic.
+    view_channels: Vec<(&'static str, u16)>,
+    /// The path was written into this file for this (generation, anchor).
+    path_written: Option<(u64, [u64; 4])>,
+    /// Sequence number of the last GNSS fix written.
+    fix_seq: Option<u64>,
     bytes: u64,
     sequence: u32,
+}
+
+impl OpenFile {
+    fn view_channel(&self, topic: &str) -> Option<u16> {
+        self.view_channels.iter().find(|(t, _)| *t == topic).map(|(_, id)| *id)
+    }
 }
 
 /// Writes recordings; rotates by size.
@@ -152,7 +168,16 @@ pub struct Recorder {
     index: u32,
     file: Option<OpenFile>,
     config: (u64, String),
+    /// The unanchored reference of the recorded configuration (None when it cannot be built).
+    reference: Option<obqac_core::path::Reference>,
     files: Vec<PathBuf>,
+}
+
+/// The unanchored reference of a recorded configuration, for the path channel.
+fn reference_of(toml: &str) -> Option<obqac_core::path::Reference> {
+    let file = obqac_ipc::ConfigFile::parse(toml, "recording").ok()?;
+    let cfg = super::prepared::DaemonConfig::from_file(&file).ok()?;
+    cfg.setup.path.reference(cfg.controller().period_s, 1).ok()
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RecorderError + '_ {
@@ -188,6 +213,7 @@ impl Recorder {
             index: 0,
             file: None,
             config: (generation, config_toml.to_string()),
+            reference: reference_of(config_toml),
             files: Vec::new(),
         };
         r.open_next()?;
@@ -220,6 +246,14 @@ impl Recorder {
             mcap.add_channel(cycle_schema, CYCLE_TOPIC, "json", &none).map_err(mcap_err(&path))?;
         let event_channel =
             mcap.add_channel(event_schema, EVENT_TOPIC, "json", &none).map_err(mcap_err(&path))?;
+        let mut view_channels = Vec::new();
+        for spec in view::channels().into_iter().filter(|s| s.topic != view::DRIVERS) {
+            let schema = mcap
+                .add_schema(&spec.schema.name, &spec.schema.encoding, &spec.schema.data)
+                .map_err(mcap_err(&path))?;
+            let id = mcap.add_channel(schema, spec.topic, &spec.encoding, &none).map_err(mcap_err(&path))?;
+            view_channels.push((spec.topic, id));
+        }
         let csv = if self.cfg.csv {
             let csv_path = path.with_extension("csv");
             let mut w = BufWriter::new(File::create(&csv_path).map_err(io_err(&csv_path))?);
@@ -229,7 +263,18 @@ impl Recorder {
             None
         };
         self.files.push(path.clone());
-        self.file = Some(OpenFile { path, mcap, csv, cycle_channel, event_channel, bytes: 0, sequence: 0 });
+        self.file = Some(OpenFile {
+            path,
+            mcap,
+            csv,
+            cycle_channel,
+            event_channel,
+            view_channels,
+            path_written: None,
+            fix_seq: None,
+            bytes: 0,
+            sequence: 0,
+        });
         let (generation, toml) = self.config.clone();
         self.write_config(generation, &toml)
     }
@@ -250,17 +295,24 @@ impl Recorder {
     /// Records a new configuration generation (after a reload).
     pub fn config(&mut self, generation: u64, toml: &str) -> Result<(), RecorderError> {
         self.config = (generation, toml.to_string());
+        self.reference = reference_of(toml);
         self.write_config(generation, toml)
     }
 
-    fn message(&mut self, cycle_topic: bool, log_time: u64, data: &[u8]) -> Result<(), RecorderError> {
+    fn message(
+        &mut self,
+        channel: impl Fn(&OpenFile) -> Option<u16>,
+        log_time: u64,
+        data: &[u8],
+    ) -> Result<(), RecorderError> {
         let max = (self.cfg.max_file_mb * 1024.0 * 1024.0) as u64;
         if self.file.as_ref().is_some_and(|f| f.bytes >= max) {
             self.open_next()?;
         }
         let Some(f) = self.file.as_mut() else { return Ok(()) };
+        let Some(channel_id) = channel(f) else { return Ok(()) };
         let header = mcap::records::MessageHeader {
-            channel_id: if cycle_topic { f.cycle_channel } else { f.event_channel },
+            channel_id,
             sequence: f.sequence,
             log_time,
             publish_time: log_time,
@@ -274,7 +326,8 @@ impl Recorder {
     /// Records one cycle.
     pub fn cycle(&mut self, r: &CycleRecord) -> Result<(), RecorderError> {
         let json = serde_json::to_vec(r).expect("a CycleRecord always serialises");
-        self.message(true, r.t_wake_ns, &json)?;
+        self.message(|f| Some(f.cycle_channel), r.t_wake_ns, &json)?;
+        self.view(r)?;
         if let Some(f) = self.file.as_mut()
             && let Some(csv) = f.csv.as_mut()
         {
@@ -309,7 +362,42 @@ impl Recorder {
     /// Records one event.
     pub fn event(&mut self, t_ns: u64, e: &EventRecord) -> Result<(), RecorderError> {
         let json = serde_json::to_vec(e).expect("an EventRecord always serialises");
-        self.message(false, t_ns, &json)
+        self.message(|f| Some(f.event_channel), t_ns, &json)
+    }
+
+    /// The Foxglove view of one cycle, stamped with the cycle's wake-up time (the recording's
+    /// clock); the path once per file and whenever the generation or the anchor changes, the GNSS
+    /// fix whenever a new one was used.
+    fn view(&mut self, r: &CycleRecord) -> Result<(), RecorderError> {
+        let t = r.t_wake_ns;
+        let path_key = (r.generation, r.anchor.map(f64::to_bits));
+        if self.file.as_ref().is_some_and(|f| f.path_written != Some(path_key))
+            && let Some(reference) = &self.reference
+        {
+            let anchored = r.anchor.iter().all(|x| x.is_finite()).then_some(r.anchor);
+            let msg = view::path_message(&view::path_points(reference, anchored), t);
+            self.view_message(&msg, t)?;
+            if let Some(f) = self.file.as_mut() {
+                f.path_written = Some(path_key);
+            }
+        }
+        for msg in view::cycle_messages(&r.into(), t) {
+            self.view_message(&msg, t)?;
+        }
+        let fix_seq = r.input_seq[0];
+        if self.file.as_ref().is_some_and(|f| f.fix_seq != Some(fix_seq))
+            && let Some(msg) = view::fix_message(&recorded_fix(r), t)
+        {
+            self.view_message(&msg, t)?;
+            if let Some(f) = self.file.as_mut() {
+                f.fix_seq = Some(fix_seq);
+            }
+        }
+        Ok(())
+    }
+
+    fn view_message(&mut self, msg: &view::Message, log_time: u64) -> Result<(), RecorderError> {
+        self.message(|f| f.view_channel(msg.topic), log_time, &msg.data)
     }
 
     /// Flushes buffered data to the file (the summary is written by [`Self::close`]).
@@ -338,6 +426,22 @@ impl Recorder {
 impl Drop for Recorder {
     fn drop(&mut self) {
         let _ = self.close();
+    }
+}
+
+/// The fix a cycle used, as far as the record keeps it (position and GST sigmas).
+fn recorded_fix(r: &CycleRecord) -> obqac_ipc::GnssFix {
+    let [lat, lon, h] = r.gnss_llh;
+    let has_gst = r.gnss_sigma_enu.iter().all(|s| s.is_finite());
+    obqac_ipc::GnssFix {
+        seq: r.input_seq[0],
+        lat_deg: lat,
+        lon_deg: lon,
+        alt_msl_m: h,
+        geoid_sep_m: 0.0,
+        sigma_enu: r.gnss_sigma_enu,
+        flags: if has_gst { obqac_ipc::GnssFix::FLAG_HAS_GST } else { 0 },
+        ..obqac_ipc::GnssFix::default()
     }
 }
 

@@ -89,6 +89,17 @@ pub struct CycleRecord {
     pub overruns: u64,
     /// Grid slots skipped so far.
     pub missed_cycles: u64,
+    /// The GNSS fix used: latitude, longitude (degrees), ellipsoidal height (m); NaN when none
+    /// (and in recordings made before this field existed).
+    #[serde(default = "nan3", with = "nan_vec")]
+    pub gnss_llh: [f64; 3],
+    /// Its 1-sigma (east, north, up) from GST, m; NaN when absent.
+    #[serde(default = "nan3", with = "nan_vec")]
+    pub gnss_sigma_enu: [f64; 3],
+}
+
+fn nan3() -> [f64; 3] {
+    [f64::NAN; 3]
 }
 
 impl CycleRecord {
@@ -306,6 +317,19 @@ mod nan_array {
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 4], D::Error> {
         let o = <[Option<f64>; 4]>::deserialize(d)?;
         Ok(o.map(|x| x.unwrap_or(f64::NAN)))
+    }
+}
+
+/// Serialises `[f64; 3]` with NaN as `null`, as [`nan_array`] does.
+mod nan_vec {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[f64; 3], s: S) -> Result<S::Ok, S::Error> {
+        v.map(|x| if x.is_nan() { None } else { Some(x) }).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        Ok(<[Option<f64>; 3]>::deserialize(d)?.map(|x| x.unwrap_or(f64::NAN)))
     }
 }
 

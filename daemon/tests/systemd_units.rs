@@ -11,6 +11,7 @@ const UNITS: &[&str] = &[
     "obqac-imu.service",
     "obqac-bridge.service",
     "obqac-controller.service",
+    "obqac-live.service",
     "obqac.target",
 ];
 const INSTALLED_BIN_DIR: &str = "/usr/local/bin/";
@@ -33,14 +34,14 @@ fn user_exists(name: &str) -> bool {
 
 /// Ensures the binaries the units start exist (`cargo test -p obqac` builds only this crate's).
 fn ensure_built(bins: &Path) {
-    let missing = ["obqac-gps", "obqac-imu", "obqac-bridge", "obqac-controller"]
+    let missing = ["obqac-gps", "obqac-imu", "obqac-bridge", "obqac-controller", "obqac-live"]
         .iter()
         .any(|b| !bins.join(b).is_file());
     if missing {
         let profile = if bins.ends_with("release") { vec!["--release"] } else { vec![] };
         let status = Command::new(env!("CARGO"))
             .args(["build", "--quiet", "--bin", "obqac-gps", "--bin", "obqac-imu", "--bin", "obqac-bridge"])
-            .args(["--bin", "obqac-controller"])
+            .args(["--bin", "obqac-controller", "--bin", "obqac-live"])
             .args(profile)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .status()

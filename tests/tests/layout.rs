@@ -56,7 +56,8 @@ fn the_core_links_no_runtime_io_or_tooling_crate() {
 fn the_daemon_links_no_plotting_parallelism_driver_or_bridge_crate() {
     assert_none_of(
         "obqac-daemon",
-        &["plotters", "rayon", "indicatif", "obqac-sensors", "obqac-unitree", "obqac"],
+        // The Foxglove SDK only for its message types: its WebSocket server (tokio) is obqac-live's.
+        &["plotters", "rayon", "indicatif", "obqac-sensors", "obqac-unitree", "obqac", "tokio", "obqac-live"],
     );
 }
 

@@ -20,6 +20,7 @@ use obqac_core::sim::config::SIM_KEYS;
 use obqac_daemon::prepared::{Prepared, lever_arm};
 use obqac_daemon::recorder::{RECORDER_KEYS, RecorderConfig};
 use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS, Validate};
+use obqac_live::{LIVE_KEYS, LiveConfig};
 use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig};
 use obqac_sensors::config_keys as keys;
 use obqac_unitree::bridge::BridgeConfig;
@@ -37,7 +38,7 @@ pub struct ConfigCheckArgs {
 
 /// Every section's key declarations, in [`SECTIONS`] order: what `obqac config keys` prints and
 /// what the documented example is held to.
-pub const DECLARATIONS: [&Keys; 15] = [
+pub const DECLARATIONS: [&Keys; 16] = [
     &obqac_ipc::config::IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,
@@ -53,6 +54,7 @@ pub const DECLARATIONS: [&Keys; 15] = [
     &bridge_keys::FAKE_GO1_KEYS,
     &keys::FAKE_SENSORS_KEYS,
     &RECORDER_KEYS,
+    &LIVE_KEYS,
 ];
 
 /// The declarations of section `name`.
@@ -99,6 +101,10 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
         "gps" => also(parsed::<GpsConfig>(file, name), lever_arm(file).map(drop).map_err(|e| e.to_string())),
         "imu" => parsed::<ImuConfig>(file, name),
         "fake_sensors" => parsed::<FakeSensorsConfig>(file, name),
+        // obqac-live also holds its rate to the controller's.
+        "live" => {
+            also(parsed::<LiveConfig>(file, name), LiveConfig::from_file(file).map(drop).map_err(|e| e.to_string()))
+        }
         other => Err(format!("section [{other}] has no validator in obqac")),
     }
 }
@@ -168,6 +174,7 @@ mod tests {
         ("fake_go1", "state_rate_hz = 100.0"),
         ("fake_sensors", "gps_rate_hz = 10.0"),
         ("recorder", "max_file_mb = 64.0"),
+        ("live", "rate_hz = 10.0"),
     ];
 
     fn text(typo_in: Option<&str>) -> String {
@@ -231,6 +238,8 @@ mod tests {
             ("lqr", "r = [0.1, 0.0, 0.1, 0.1]", "lqr.r[1]"),
             ("sim", "delay_steps = 1000", "sim.delay_steps"),
             ("recorder", "max_file_mb = 0.0", "recorder.max_file_mb"),
+            ("live", "rate_hz = 25.0", "live.rate_hz"),
+            ("live", "bind_addr = \"robot\"", "live.bind_addr"),
         ] {
             let problems =
                 check_text(&format!("{section}_range"), &format!("[{section}]\n{kv}\n")).unwrap_err();

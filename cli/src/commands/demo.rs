@@ -41,7 +41,13 @@ pub struct DemoArgs {
     /// Do not run `cargo build` for the other binaries first.
     #[arg(long)]
     pub no_build: bool,
+    /// Also start the live Foxglove view (`obqac-live`, `[live] bind_addr`) and print its URL.
+    #[arg(long)]
+    pub live: bool,
 }
+
+/// How long `obqac demo --live` waits for the live view to serve.
+const LIVE_START_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// Realistic sensor imperfections of the demo: RTK-grade position noise, a good INS heading.
 const DEMO_NOISE: &str = "[fake_sensors]\ngps_noise_m = [0.01, 0.01, 0.02]\nheading_noise_rad = 0.005\n\
@@ -72,6 +78,10 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         run_dir.display()
     );
     let mut stack = Stack::launch(spec).map_err(|e| CliError::Runtime(e.into()))?;
+    if args.live {
+        let url = start_live(&mut stack)?;
+        eprintln!("obqac demo: live view at {url} (Foxglove: Open connection, Foxglove WebSocket; layout systemd/foxglove-layout.json)");
+    }
     let outcome = track(&mut stack, &exp, args.duration);
     let bad = stack.shutdown(Duration::from_secs(3));
     let result = outcome?;
@@ -85,8 +95,31 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     report(&run_dir, &exp, &result)
 }
 
+/// Starts `obqac-live` beside the stack and returns the URL it serves, read from its first line.
+fn start_live(stack: &mut Stack) -> Result<String, CliError> {
+    let rt = |e: anyhow::Error| CliError::Runtime(e);
+    stack.start(LIVE).map_err(|e| rt(e.into()))?;
+    let t0 = Instant::now();
+    loop {
+        stack.check_alive().map_err(|e| rt(e.into()))?;
+        let log = stack.proc(LIVE).map(|p| p.log_tail(64 * 1024)).unwrap_or_default();
+        if let Some(url) = log.lines().find_map(|l| l.strip_prefix("obqac-live: serving ")) {
+            return Ok(url.trim().to_string());
+        }
+        if t0.elapsed() > LIVE_START_TIMEOUT {
+            return Err(rt(anyhow::anyhow!("{LIVE} did not start serving within {LIVE_START_TIMEOUT:?}")));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The live view's binary.
+const LIVE: &str = "obqac-live";
+
 fn build_binaries() -> Result<(), CliError> {
-    if std::env::var_os("CARGO").is_none() && PROCESSES.iter().all(|p| find_binary(p).is_some()) {
+    if std::env::var_os("CARGO").is_none()
+        && PROCESSES.iter().chain([&LIVE]).all(|p| find_binary(p).is_some())
+    {
         return Ok(());
     }
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
