@@ -644,10 +644,73 @@ mod tests {
         let path = r.files()[0].clone();
         std::mem::forget(r);
         let bytes = std::fs::read(&path).unwrap();
-        std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
+        // Cut inside the last cycle record (the view's messages of that cycle follow it).
+        let last = b"{\"cycle\":19,";
+        let at = bytes.windows(last.len()).rposition(|w| w == last).unwrap();
+        std::fs::write(&path, &bytes[..at + 10]).unwrap();
         let back = read(&path).unwrap();
         assert!(back.truncated);
         assert_eq!(back.cycles.len(), 19);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_live_views_channels_are_recorded_with_its_schemas() {
+        use foxglove::Decode;
+        let dir = tmp("view");
+        let cfg = RecorderConfig { dir: dir.clone(), ..RecorderConfig::default() };
+        let toml = "[path]\nkind = \"circle\"\n";
+        let mut r = Recorder::create(&cfg, "run", 1, toml).unwrap();
+        for c in 0..10 {
+            let mut rec = record(c);
+            rec.pose = [0.5, 1.0 + c as f64, 2.0, 0.29];
+            rec.reference = [0.5, 1.0, 2.0, 0.29];
+            rec.gnss_llh = [47.3769, 8.5417, 408.0];
+            rec.gnss_sigma_enu = [0.01, 0.01, 0.02];
+            rec.input_seq = [c / 2, c, c];
+            r.cycle(&rec).unwrap();
+        }
+        r.close().unwrap();
+        let bytes = std::fs::read(&r.files()[0]).unwrap();
+        let (mut schemas, mut topics) = (BTreeMap::new(), BTreeMap::new());
+        let mut count: BTreeMap<String, usize> = BTreeMap::new();
+        let mut xs = vec![];
+        for rec in mcap::read::LinearReader::new(&bytes).unwrap() {
+            match rec.unwrap() {
+                mcap::records::Record::Schema { header, data } => {
+                    schemas.insert(header.id, (header.name, data.into_owned()));
+                }
+                mcap::records::Record::Channel(c) => {
+                    topics.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
+                }
+                mcap::records::Record::Message { header, data } => {
+                    let topic = &topics[&header.channel_id].0;
+                    *count.entry(topic.clone()).or_default() += 1;
+                    if topic == view::POSE {
+                        let p = foxglove::messages::PoseInFrame::decode(&*data).unwrap();
+                        xs.push(p.pose.unwrap().position.unwrap().x);
+                    }
+                }
+                _ => {}
+            }
+        }
+        for spec in view::channels().into_iter().filter(|s| s.topic != view::DRIVERS) {
+            let (_, schema_id, encoding) =
+                topics.values().find(|(t, ..)| t == spec.topic).unwrap_or_else(|| panic!("{}", spec.topic));
+            assert_eq!(encoding, &spec.encoding);
+            assert_eq!(
+                schemas[schema_id],
+                (spec.schema.name.clone(), spec.schema.data.to_vec()),
+                "{}",
+                spec.topic
+            );
+        }
+        assert_eq!(xs, (0..10).map(|c| 1.0 + c as f64).collect::<Vec<_>>());
+        assert_eq!(count[view::PATH], 1, "the path once per file and anchor");
+        assert_eq!(count[view::FIX], 5, "the fix once per new fix: {count:?}");
+        assert_eq!(count[CYCLE_TOPIC], 10);
+        // report and replay read the cycle records as before
+        assert_eq!(read(&r.files()[0]).unwrap().cycles.len(), 10);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

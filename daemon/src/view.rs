@@ -104,7 +104,11 @@ pub fn channels() -> Vec<ChannelSpec> {
         }),
         json_spec(ERRORS, "obqac.Errors", numbers(&["d_s", "d_theta"])),
         json_spec(CONTROLLER, "obqac.Controller", controller),
-        json_spec(TIMING, "obqac.Timing", numbers(&["lateness_ms", "compute_ms", "overruns", "missed_cycles"])),
+        json_spec(
+            TIMING,
+            "obqac.Timing",
+            numbers(&["lateness_ms", "compute_ms", "overruns", "missed_cycles"]),
+        ),
         json_spec(INPUT_AGES, "obqac.InputAges", numbers(&["gnss_s", "imu_s", "robot_s"])),
         json_spec(DRIVERS, "obqac.Drivers", Value::Object(drivers)),
     ]
@@ -377,7 +381,8 @@ pub fn path_points(reference: &Reference, anchor: Option<[f64; 4]>) -> Vec<[f64;
     };
     let lap = (reference.steps_per_lap.ceil() as usize).clamp(1, reference.last_index.max(1));
     let step = lap.div_ceil(MAX_PATH_POINTS).max(1);
-    let mut pts: Vec<[f64; 3]> = (0..=lap).step_by(step).map(|k| r.at(k)).map(|p| [p[1], p[2], p[3]]).collect();
+    let mut pts: Vec<[f64; 3]> =
+        (0..=lap).step_by(step).map(|k| r.at(k)).map(|p| [p[1], p[2], p[3]]).collect();
     let last = r.at(lap);
     if pts.last() != Some(&[last[1], last[2], last[3]]) {
         pts.push([last[1], last[2], last[3]]);
@@ -458,7 +463,8 @@ mod tests {
                 serde_json::from_slice::<Value>(&m.data).unwrap();
             }
         }
-        let pose = PoseInFrame::decode(msgs.iter().find(|m| m.topic == POSE).unwrap().data.as_slice()).unwrap();
+        let pose =
+            PoseInFrame::decode(msgs.iter().find(|m| m.topic == POSE).unwrap().data.as_slice()).unwrap();
         let p = pose.pose.unwrap();
         assert_eq!(p.position.unwrap().x, 1.0);
         let yaw = 2.0 * p.orientation.unwrap().z.atan2(p.orientation.unwrap().w);
@@ -477,8 +483,20 @@ mod tests {
 
     #[test]
     fn the_anchor_found_from_one_reference_rebuilds_the_anchored_path() {
-        let line = obqac_core::path::Polyline { xy: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]], z: None, heading: None };
-        let r = Reference::build(&line, 0.5, 0.1, obqac_core::path::Heading::Tangent, 0.3, obqac_core::path::End::Stop, 0);
+        let line = obqac_core::path::Polyline {
+            xy: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]],
+            z: None,
+            heading: None,
+        };
+        let r = Reference::build(
+            &line,
+            0.5,
+            0.1,
+            obqac_core::path::Heading::Tangent,
+            0.3,
+            obqac_core::path::End::Stop,
+            0,
+        );
         let a = [1.0, 10.0, -5.0, 0.3];
         let anchored = r.anchored_at(&a.into());
         let k = 50;

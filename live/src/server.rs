@@ -79,6 +79,8 @@ struct PathSource {
 pub struct Live {
     cfg: LiveConfig,
     inputs: Inputs,
+    /// The SDK's context: the channels close when it is dropped.
+    _context: Arc<Context>,
     channels: Vec<Arc<RawChannel>>,
     server: WebSocketServerHandle,
     path: Option<PathSource>,
@@ -132,6 +134,7 @@ impl Live {
         Ok(Self {
             cfg,
             inputs,
+            _context: context,
             channels,
             server,
             path,

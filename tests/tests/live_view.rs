@@ -199,10 +199,26 @@ fn tiny_buffer_stream(port: u16) -> TcpStream {
         assert!(fd >= 0);
         let size: libc::c_int = 4096;
         let len = std::mem::size_of::<libc::c_int>() as libc::socklen_t;
-        assert_eq!(libc::setsockopt(fd, libc::SOL_SOCKET, libc::SO_RCVBUF, (&size as *const libc::c_int).cast(), len), 0);
+        assert_eq!(
+            libc::setsockopt(
+                fd,
+                libc::SOL_SOCKET,
+                libc::SO_RCVBUF,
+                (&size as *const libc::c_int).cast(),
+                len
+            ),
+            0
+        );
         let stream = TcpStream::from_raw_fd(fd);
         let addr = socket2_addr(port);
-        assert_eq!(libc::connect(fd, (&addr as *const libc::sockaddr_in).cast(), std::mem::size_of::<libc::sockaddr_in>() as libc::socklen_t), 0);
+        assert_eq!(
+            libc::connect(
+                fd,
+                (&addr as *const libc::sockaddr_in).cast(),
+                std::mem::size_of::<libc::sockaddr_in>() as libc::socklen_t
+            ),
+            0
+        );
         stream
     }
 }

@@ -102,9 +102,10 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
         "imu" => parsed::<ImuConfig>(file, name),
         "fake_sensors" => parsed::<FakeSensorsConfig>(file, name),
         // obqac-live also holds its rate to the controller's.
-        "live" => {
-            also(parsed::<LiveConfig>(file, name), LiveConfig::from_file(file).map(drop).map_err(|e| e.to_string()))
-        }
+        "live" => also(
+            parsed::<LiveConfig>(file, name),
+            LiveConfig::from_file(file).map(drop).map_err(|e| e.to_string()),
+        ),
         other => Err(format!("section [{other}] has no validator in obqac")),
     }
 }

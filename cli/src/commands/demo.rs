@@ -80,7 +80,9 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     let mut stack = Stack::launch(spec).map_err(|e| CliError::Runtime(e.into()))?;
     if args.live {
         let url = start_live(&mut stack)?;
-        eprintln!("obqac demo: live view at {url} (Foxglove: Open connection, Foxglove WebSocket; layout systemd/foxglove-layout.json)");
+        eprintln!(
+            "obqac demo: live view at {url} (Foxglove: Open connection, Foxglove WebSocket; layout systemd/foxglove-layout.json)"
+        );
     }
     let outcome = track(&mut stack, &exp, args.duration);
     let bad = stack.shutdown(Duration::from_secs(3));
