@@ -645,7 +645,7 @@ mod tests {
         std::mem::forget(r);
         let bytes = std::fs::read(&path).unwrap();
         // Cut inside the last cycle record (the view's messages of that cycle follow it).
-        let last = b"{\"cycle\":19,";
+        let last = b"{\"cycle\":19,\"t_grid_ns\"";
         let at = bytes.windows(last.len()).rposition(|w| w == last).unwrap();
         std::fs::write(&path, &bytes[..at + 10]).unwrap();
         let back = read(&path).unwrap();
