@@ -149,7 +149,7 @@ pub fn pose_of(q: [f64; 4]) -> Pose {
 }
 
 fn age_s(ns: u64) -> Option<f64> {
-    (ns != NEVER).then(|| ns as f64 * 1e-9)
+    (ns != NEVER).then_some(ns as f64 * 1e-9)
 }
 
 /// What one control cycle shows, from the live status or from a recorded cycle.
