@@ -32,6 +32,10 @@ enum Command {
     Report(cli::report::ReportArgs),
     /// Re-run a controller on a recording (bit-identical with the recorded controller).
     Replay(cli::replay::ReplayArgs),
+    /// Field-day checks: configuration, robot link, serial devices, iceoryx2, real time, systemd.
+    Doctor(cli::doctor::DoctorArgs),
+    /// Press buttons and move sticks on the fake Go1's simulated remote (simulation only).
+    FakeRemote(cli::fake_remote::FakeRemoteArgs),
     /// Configuration file tools.
     #[command(subcommand)]
     Config(ConfigCommand),
@@ -56,6 +60,8 @@ fn main() -> ExitCode {
         Command::Ctl(a) => cli::ctl::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::Replay(a) => cli::replay::run(a),
+        Command::Doctor(a) => cli::doctor::run(a),
+        Command::FakeRemote(a) => cli::fake_remote::run(a),
         Command::Config(ConfigCommand::Check(a)) => cli::config_check::run(a),
         Command::Config(ConfigCommand::Keys(a)) => cli::config_keys::run(a),
     };

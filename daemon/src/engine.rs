@@ -11,8 +11,9 @@ use obqac_ipc::{
 
 use super::pose::{self, Inputs, Pose};
 use super::prepared::Prepared;
+use super::remote::RemoteWatch;
 use super::state_machine::{Actions, StateMachine};
-use super::telemetry::{CycleRecord, Event, Histogram, Shared, flags};
+use super::telemetry::{CycleRecord, Event, Histogram, RemoteAction, Shared, flags};
 use obqac_core::control::StepInput;
 use obqac_core::model::{Control, State, planar_distance, state_error, wrap_angle};
 use obqac_core::path::{Anchor, Reference};
@@ -137,6 +138,20 @@ pub struct Engine {
     last_wake_ns: Option<u64>,
     events: [Option<Event>; 8],
     n_events: usize,
+    remote: RemoteWatch,
+    remote_counts: RemoteCounts,
+    /// The newest robot state is fresh (its power and remote block count).
+    robot_fresh: bool,
+}
+
+/// What the remote did since start (in the status).
+#[derive(Debug, Clone, Copy, Default)]
+struct RemoteCounts {
+    pauses: u32,
+    resumes: u32,
+    takeovers: u32,
+    refused: u32,
+    invalid: u32,
 }
 
 impl Engine {
@@ -168,6 +183,9 @@ impl Engine {
             last_wake_ns: None,
             events: [None; 8],
             n_events: 0,
+            remote: RemoteWatch::default(),
+            remote_counts: RemoteCounts::default(),
+            robot_fresh: false,
         }
     }
 
@@ -238,6 +256,53 @@ impl Engine {
     pub fn begin_cycle(&mut self, t_wake_ns: u64) {
         self.pose = pose::assemble(&self.prepared.pose, &self.inputs, t_wake_ns);
         self.sm.observe_inputs(self.pose.causes, t_wake_ns);
+        self.robot_fresh = self.inputs.robot.is_some_and(|r| {
+            r.link_lost == 0 && obqac_ipc::age_ns(r.t_rx_ns, t_wake_ns) <= self.prepared.robot_max_age_ns
+        });
+        self.remote_cycle(t_wake_ns);
+    }
+
+    /// Acts on the remote block of the newest fresh robot state: pause and takeover hold in this
+    /// cycle, resume as `ctl resume` does.
+    fn remote_cycle(&mut self, now_ns: u64) {
+        let Some(r) = self.inputs.robot.filter(|_| self.robot_fresh) else { return };
+        let seen = self.remote.observe(&self.prepared.remote, r.seq, r.remote_buttons, r.remote_sticks);
+        let before = self.sm.state();
+        let tracking_or_hold = matches!(before, ControllerState::Tracking | ControllerState::Hold);
+        let accepted = obqac_ipc::CtlOutcome::Accepted;
+        if seen.invalid {
+            self.remote_counts.invalid = self.remote_counts.invalid.saturating_add(1);
+        }
+        if seen.pause && tracking_or_hold {
+            self.sm.force_hold(ControllerStatus::HOLD_REMOTE_PAUSE);
+            self.remote_counts.pauses = self.remote_counts.pauses.saturating_add(1);
+            self.event(Event::Remote { cycle: self.cycle, action: RemoteAction::Pause, outcome: accepted });
+        } else if seen.takeover && before == ControllerState::Tracking {
+            self.sm.force_hold(ControllerStatus::HOLD_REMOTE_TAKEOVER);
+            self.remote_counts.takeovers = self.remote_counts.takeovers.saturating_add(1);
+            let action = if seen.invalid { RemoteAction::Invalid } else { RemoteAction::Takeover };
+            self.event(Event::Remote { cycle: self.cycle, action, outcome: accepted });
+        } else if seen.resume {
+            let (action, outcome) = if seen.sticks_out || self.stopping {
+                let why = if self.stopping {
+                    obqac_ipc::CtlOutcome::ShuttingDown
+                } else {
+                    obqac_ipc::CtlOutcome::WrongState
+                };
+                (RemoteAction::ResumeSticksMoved, why)
+            } else {
+                let (outcome, actions) = self.sm.command(CtlCommand::Resume, now_ns);
+                self.apply_actions(actions);
+                (RemoteAction::Resume, outcome)
+            };
+            if outcome == accepted {
+                self.remote_counts.resumes = self.remote_counts.resumes.saturating_add(1);
+            } else {
+                self.remote_counts.refused = self.remote_counts.refused.saturating_add(1);
+            }
+            self.event(Event::Remote { cycle: self.cycle, action, outcome });
+        }
+        self.note_state_change(before);
     }
 
     fn apply_actions(&mut self, a: Actions) {
@@ -469,6 +534,10 @@ impl Engine {
             p_k.into()
         };
         let e = state_error(&p_k, &q);
+        let robot = self.inputs.robot.filter(|_| self.robot_fresh);
+        let power_w = robot.map_or(f64::NAN, |r| r.battery_power_w());
+        let remote_buttons = robot.map_or(0, |r| r.remote_buttons);
+        let rc = self.remote_counts;
         let status = ControllerStatus {
             t_ns: t_wake_ns,
             cycle: self.cycle,
@@ -487,6 +556,14 @@ impl Engine {
             ref_index: k as u64,
             state: state as u8,
             _pad: [0; 7],
+            power_w,
+            remote_buttons,
+            _pad2: [0; 2],
+            remote_pauses: rc.pauses,
+            remote_resumes: rc.resumes,
+            remote_takeovers: rc.takeovers,
+            remote_refused: rc.refused,
+            remote_invalid: rc.invalid,
         };
         let record = CycleRecord {
             cycle: self.cycle,
@@ -512,6 +589,8 @@ impl Engine {
             input_seq: input_seqs(&self.inputs),
             overruns: self.overruns,
             missed_cycles: self.missed_cycles,
+            power_w,
+            remote_buttons,
         };
         self.last_status = status;
         if missed {

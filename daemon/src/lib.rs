@@ -14,6 +14,7 @@ pub mod pose;
 pub mod prepared;
 pub mod recorder;
 pub mod reload;
+pub mod remote;
 pub mod runtime;
 pub mod state_machine;
 pub mod telemetry;

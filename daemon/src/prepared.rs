@@ -12,6 +12,7 @@ use obqac_ipc::config::{ConfigError, ConfigFile, IPC_KEYS, IpcConfig, check_rang
 
 use super::pose::PoseConfig;
 use super::recorder::{RECORDER_KEYS, RecorderConfig};
+use super::remote::{REMOTE_KEYS, RemoteConfig, RemoteRules};
 use super::state_machine::StateConfig;
 use obqac_core::control::{BuildError, Controller, ControllerSpec};
 use obqac_core::model::State;
@@ -43,6 +44,8 @@ pub struct DaemonConfig {
     pub recorder: RecorderConfig,
     /// `[gps] antenna_lever_arm_m` (forward, left, up), m.
     pub lever_arm_flu: [f64; 3],
+    /// `[remote]`.
+    pub remote: RemoteConfig,
 }
 
 /// Reads `[gps] antenna_lever_arm_m` (owned by the GPS driver's section) without its other keys.
@@ -70,6 +73,7 @@ impl DaemonConfig {
             setup: ControlSetup::from_file(file)?,
             recorder: file.section("recorder")?,
             lever_arm_flu: lever_arm(file)?,
+            remote: file.section("remote")?,
         })
     }
 
@@ -112,7 +116,7 @@ impl DaemonConfig {
 }
 
 /// The sections `obqac-controller` reads, as declared.
-pub const DAEMON_SECTIONS: [&Keys; 9] = [
+pub const DAEMON_SECTIONS: [&Keys; 10] = [
     &IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,
@@ -122,6 +126,7 @@ pub const DAEMON_SECTIONS: [&Keys; 9] = [
     &INMPC_KEYS,
     &LQR_KEYS,
     &RECORDER_KEYS,
+    &REMOTE_KEYS,
 ];
 
 /// `(section, key)` of every declared restart-only key of the daemon's sections.
@@ -157,6 +162,10 @@ pub struct Prepared {
     pub pose: PoseConfig,
     /// State-machine settings.
     pub state: StateConfig,
+    /// `[remote]` as bits.
+    pub remote: RemoteRules,
+    /// Freshness limit of the robot state (the remote block rides on it), ns.
+    pub robot_max_age_ns: u64,
 }
 
 fn ns(s: f64) -> u64 {
@@ -193,6 +202,8 @@ impl Prepared {
             max_stall_ns: ns(c.max_stall()),
             pose,
             state,
+            remote: cfg.remote.rules()?,
+            robot_max_age_ns: ns(c.robot_max_age_s),
             cfg,
         })
     }

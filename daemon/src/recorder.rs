@@ -112,10 +112,12 @@ fn cycle_schema() -> String {
         "ref_index",
         "overruns",
         "missed_cycles",
+        "remote_buttons",
     ];
     let vecs = ["pose", "anchor", "reference", "reference_next", "u_prev", "u_ctrl", "u", "slack"];
     let mut props: Vec<String> = ints.iter().map(|k| format!(r#""{k}":{{"type":"integer"}}"#)).collect();
     props.extend(vecs.iter().map(|k| format!(r#""{k}":{VEC4}"#)));
+    props.push(r#""power_w":{"type":["number","null"]}"#.to_string());
     for k in ["input_age_ns", "input_seq"] {
         props.push(format!(r#""{k}":{{"type":"array","items":{{"type":"integer"}}}}"#));
     }

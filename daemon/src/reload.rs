@@ -10,7 +10,7 @@ use obqac_ipc::{ConfigFile, ControllerState, ControllerStatus, RecorderState};
 
 use super::prepared::{DaemonConfig, PrepareError, Prepared};
 use super::recorder::{EventRecord, Recorder};
-use super::telemetry::{Event, Shared, Telemetry};
+use super::telemetry::{Event, RemoteAction, Shared, Telemetry};
 use obqac_ipc::sd_notify::SdNotify;
 
 /// A successfully prepared reload.
@@ -305,6 +305,18 @@ impl Supervisor {
                 );
                 tracing::warn!("cycle {cycle}: {text}");
                 (cycle, "stall", text)
+            }
+            Event::Remote { cycle, action, outcome } => {
+                let text = match action {
+                    RemoteAction::Resume => format!("remote: {}: {}", action.describe(), outcome.describe()),
+                    _ => format!("remote: {}", action.describe()),
+                };
+                if action == RemoteAction::Resume && outcome == obqac_ipc::CtlOutcome::Accepted {
+                    tracing::info!("cycle {cycle}: {text}");
+                } else {
+                    tracing::warn!("cycle {cycle}: {text}");
+                }
+                (cycle, "remote", text)
             }
             Event::PublishFailed { cycle } => {
                 let text = "publishing the command failed".to_string();

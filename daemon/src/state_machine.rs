@@ -20,6 +20,15 @@ pub const INPUT_CAUSES: u32 = ControllerStatus::HOLD_POSE_STALE
     | ControllerStatus::HOLD_ROBOT_LINK
     | ControllerStatus::HOLD_IMU;
 
+/// Hold causes that only an operator resume leaves (never an auto resume): the operator's own
+/// pause or takeover (by `ctl` or the remote), a reload that changed the path, shutdown, a stall.
+pub const OPERATOR_CAUSES: u32 = ControllerStatus::HOLD_OPERATOR
+    | ControllerStatus::HOLD_RELOAD
+    | ControllerStatus::HOLD_SHUTDOWN
+    | ControllerStatus::HOLD_STALL
+    | ControllerStatus::HOLD_REMOTE_PAUSE
+    | ControllerStatus::HOLD_REMOTE_TAKEOVER;
+
 /// Settings of the state machine.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StateConfig {
@@ -184,10 +193,7 @@ impl StateMachine {
                 if self.cfg.auto_resume
                     && self.current == 0
                     && self.latched
-                        & (ControllerStatus::HOLD_OPERATOR
-                            | ControllerStatus::HOLD_RELOAD
-                            | ControllerStatus::HOLD_SHUTDOWN
-                            | ControllerStatus::HOLD_STALL)
+                        & OPERATOR_CAUSES
                         == 0
                     && self.healthy_long_enough(now_ns) =>
             {
@@ -353,6 +359,23 @@ mod tests {
         assert_eq!(m.state(), S::Hold);
         m.force_hold(C::HOLD_RELOAD);
         assert_eq!(m.causes(), C::HOLD_OPERATOR | C::HOLD_RELOAD);
+    }
+
+    #[test]
+    fn remote_holds_never_auto_resume() {
+        for cause in [C::HOLD_REMOTE_PAUSE, C::HOLD_REMOTE_TAKEOVER] {
+            let cfg = StateConfig { healthy_before_resume_ns: 100 * MS, auto_resume: true, overrun_burst: 3 };
+            let mut m = StateMachine::new(cfg);
+            healthy(&mut m, 0);
+            m.command(CtlCommand::Start, 0);
+            m.force_hold(cause);
+            for t in 1..100 {
+                healthy(&mut m, t * 50 * MS);
+                assert_eq!(m.cycle(t * 50 * MS), Actions::default());
+            }
+            assert_eq!((m.state(), m.causes()), (S::Hold, cause));
+            assert_eq!(m.command(CtlCommand::Resume, 5000 * MS).0, CtlOutcome::Accepted);
+        }
     }
 
     #[test]

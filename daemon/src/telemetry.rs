@@ -89,6 +89,17 @@ pub struct CycleRecord {
     pub overruns: u64,
     /// Grid slots skipped so far.
     pub missed_cycles: u64,
+    /// Electrical power drawn from the robot's battery, W (NaN: no fresh robot state; absent in
+    /// recordings made before it was recorded).
+    #[serde(with = "nan_f64", default = "nan")]
+    pub power_w: f64,
+    /// Remote button bits of the newest fresh robot state.
+    #[serde(default)]
+    pub remote_buttons: u16,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 impl CycleRecord {
@@ -159,11 +170,48 @@ pub enum Event {
         /// How much longer than a period the gap was, ns.
         stalled_ns: u64,
     },
+    /// The remote asked for something (see [`RemoteAction`]).
+    Remote {
+        /// Cycle.
+        cycle: u64,
+        /// What the remote asked for and what came of it.
+        action: RemoteAction,
+        /// For a resume: the outcome, as for `obqac ctl resume`.
+        outcome: CtlOutcome,
+    },
     /// Publishing failed.
     PublishFailed {
         /// Cycle.
         cycle: u64,
     },
+}
+
+/// What the remote did (in [`Event::Remote`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RemoteAction {
+    /// The pause combination: hold.
+    Pause,
+    /// A stick beyond the deadband while tracking: hold.
+    Takeover,
+    /// An implausible remote block while tracking: hold.
+    Invalid,
+    /// The resume combination (the outcome says whether it resumed).
+    Resume,
+    /// The resume combination while a stick was beyond the deadband: refused.
+    ResumeSticksMoved,
+}
+
+impl RemoteAction {
+    /// A sentence for the log.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Pause => "pause pressed: hold",
+            Self::Takeover => "stick moved beyond remote.stick_deadband while tracking: hold (takeover)",
+            Self::Invalid => "implausible remote block (stick not finite or beyond 1) while tracking: hold",
+            Self::Resume => "resume pressed",
+            Self::ResumeSticksMoved => "resume pressed with a stick beyond remote.stick_deadband: refused",
+        }
+    }
 }
 
 /// One item of the ring.
@@ -294,6 +342,19 @@ impl Histogram {
     }
 }
 
+/// Serialises one `f64` with NaN as `null` and reads it back bit-exactly.
+mod nan_f64 {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        (!v.is_nan()).then_some(*v).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
 /// Serialises `[f64; 4]` with NaN as `null` (JSON has no NaN) and reads it back bit-exactly.
 mod nan_array {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -336,6 +397,21 @@ mod tests {
         }
         assert_eq!(Shared::get(&shared.telemetry_drops), 3);
         assert!(rx.pop().is_ok() && rx.pop().is_ok() && rx.pop().is_err());
+    }
+
+    #[test]
+    fn records_without_the_power_fields_read_as_unknown_power() {
+        let mut v = serde_json::to_value(CycleRecord { power_w: 57.5, remote_buttons: 3, ..CycleRecord::default() })
+            .unwrap();
+        assert_eq!((v["power_w"].as_f64(), v["remote_buttons"].as_u64()), (Some(57.5), Some(3)));
+        let o = v.as_object_mut().unwrap();
+        o.remove("power_w");
+        o.remove("remote_buttons");
+        let old: CycleRecord = serde_json::from_value(v).unwrap();
+        assert!(old.power_w.is_nan());
+        assert_eq!(old.remote_buttons, 0);
+        let nan = serde_json::to_string(&CycleRecord { power_w: f64::NAN, ..CycleRecord::default() }).unwrap();
+        assert!(nan.contains("\"power_w\":null"), "{nan}");
     }
 
     #[test]

@@ -206,41 +206,7 @@ pub fn cleanup(prefix: &str) -> Result<CleanupReport, CleanupError> {
     let config = prefix_config(prefix)?;
     let layout = Layout::of(&config);
     let before = scan(prefix, &layout)?;
-
-    let mut alive = vec![];
-    let mut dead = vec![];
-    let monitor_suffix = config.global.node.monitor_suffix.as_bytes().to_vec();
-    let ours = |id: u128| {
-        let mut name = prefix.as_bytes().to_vec();
-        name.extend_from_slice(id.to_string().as_bytes());
-        name.extend_from_slice(&monitor_suffix);
-        before.ours.contains(&layout.nodes.join(OsStr::from_bytes(&name)))
-    };
-    Node::<Svc>::list(&config, |state| {
-        match state {
-            NodeState::Alive(v) if ours(v.id().value()) => alive.push(describe(&v)),
-            NodeState::Dead(v) if ours(v.id().value()) => dead.push(v),
-            NodeState::Inaccessible(id) if ours(id.value()) => {
-                alive.push(format!("node {} (inaccessible: cannot tell whether it is alive)", id.value()))
-            }
-            // A monitor iceoryx2 cannot read (a crash while it was being made): alive only if the
-            // process that made it still exists; otherwise its files are removed below.
-            NodeState::Undefined(id) if ours(id.value()) => {
-                if let Ok(pid) = id.pid::<Svc>()
-                    && process_exists(pid.value())
-                {
-                    alive.push(format!(
-                        "node {} of pid {} (unreadable state, the process exists)",
-                        id.value(),
-                        pid.value()
-                    ))
-                }
-            }
-            _ => {}
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| CleanupError::NodeList { prefix: prefix.to_string(), reason: format!("{e:?}") })?;
+    let (alive, dead) = list_nodes(prefix, &config, &layout, &before)?;
 
     let mut report =
         CleanupReport { prefix: prefix.to_string(), initial: before.files(), ..Default::default() };
@@ -282,6 +248,71 @@ pub fn cleanup(prefix: &str) -> Result<CleanupReport, CleanupError> {
         Some(e) => Err(e),
         None => Ok(report),
     }
+}
+
+/// The nodes of `prefix`: descriptions of the live ones (or those that cannot be told dead) and
+/// the views of the dead ones.
+fn list_nodes(
+    prefix: &str,
+    config: &Config,
+    layout: &Layout,
+    before: &Scan,
+) -> Result<(Vec<String>, Vec<iceoryx2::node::DeadNodeView<Svc>>), CleanupError> {
+    let mut alive = vec![];
+    let mut dead = vec![];
+    let monitor_suffix = config.global.node.monitor_suffix.as_bytes().to_vec();
+    let ours = |id: u128| {
+        let mut name = prefix.as_bytes().to_vec();
+        name.extend_from_slice(id.to_string().as_bytes());
+        name.extend_from_slice(&monitor_suffix);
+        before.ours.contains(&layout.nodes.join(OsStr::from_bytes(&name)))
+    };
+    Node::<Svc>::list(config, |state| {
+        match state {
+            NodeState::Alive(v) if ours(v.id().value()) => alive.push(describe(&v)),
+            NodeState::Dead(v) if ours(v.id().value()) => dead.push(v),
+            NodeState::Inaccessible(id) if ours(id.value()) => {
+                alive.push(format!("node {} (inaccessible: cannot tell whether it is alive)", id.value()))
+            }
+            // A monitor iceoryx2 cannot read (a crash while it was being made): alive only if the
+            // process that made it still exists; otherwise its files are removed below.
+            NodeState::Undefined(id) if ours(id.value()) => {
+                if let Ok(pid) = id.pid::<Svc>()
+                    && process_exists(pid.value())
+                {
+                    alive.push(format!(
+                        "node {} of pid {} (unreadable state, the process exists)",
+                        id.value(),
+                        pid.value()
+                    ))
+                }
+            }
+            _ => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| CleanupError::NodeList { prefix: prefix.to_string(), reason: format!("{e:?}") })?;
+    Ok((alive, dead))
+}
+
+/// What lives in a prefix, looked at without changing anything (`obqac doctor`).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Survey {
+    /// Live nodes (a running stack or tool of this prefix), described.
+    pub alive: Vec<String>,
+    /// Dead nodes whose resources are still there (a crashed process).
+    pub dead: usize,
+    /// Files of the prefix in `/dev/shm` and the iceoryx2 directory.
+    pub files: usize,
+}
+
+/// Lists the live and dead nodes and the files of `prefix`; removes nothing.
+pub fn survey(prefix: &str) -> Result<Survey, CleanupError> {
+    let config = prefix_config(prefix)?;
+    let layout = Layout::of(&config);
+    let before = scan(prefix, &layout)?;
+    let (alive, dead) = list_nodes(prefix, &config, &layout, &before)?;
+    Ok(Survey { alive, dead: dead.len(), files: before.files().len() })
 }
 
 /// The files that still belong to `prefix`, sorted. Ambiguous files (see the

@@ -10,6 +10,7 @@ pub mod config;
 pub mod exit;
 pub mod logging;
 pub mod pool_alloc;
+pub mod remote;
 pub mod rt_thread;
 pub mod samples;
 pub mod sd_notify;

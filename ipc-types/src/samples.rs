@@ -231,6 +231,65 @@ pub struct RobotState {
     pub last_rx_age_ns: u64,
 }
 
+impl RobotState {
+    /// Electrical power drawn from the battery, W: the sum of the cell voltages times the
+    /// discharge current (positive while discharging). NaN when no state arrived yet or the BMS
+    /// reports no cell voltage (an SDK version that leaves them zero).
+    pub fn battery_power_w(&self) -> f64 {
+        let volts: f64 = self.cell_voltage_mv.iter().map(|mv| f64::from(*mv)).sum::<f64>() * 1e-3;
+        if self.t_rx_ns == 0 || volts <= 0.0 {
+            return f64::NAN;
+        }
+        volts * -f64::from(self.battery_current_ma) * 1e-3
+    }
+}
+
+/// What the fake Go1's simulated remote reports (simulation only: the HIL tests and the operator
+/// press buttons and move sticks through it, see `obqac fake-remote`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("obqac::RemoteInput")]
+pub struct RemoteInput {
+    /// Increments by one per published sample.
+    pub seq: u64,
+    /// Stick axes (lx, rx, ry, ly), -1..1, for [`RemoteInputMode::Fields`].
+    pub sticks: [f32; 4],
+    /// Button bits ([`crate::remote::Buttons`]), for [`RemoteInputMode::Fields`].
+    pub buttons: u16,
+    /// [`RemoteInputMode`] as a byte.
+    pub mode: u8,
+    /// Padding, always zero.
+    pub _pad: u8,
+    /// The whole 40-byte block, for [`RemoteInputMode::Raw`].
+    pub raw: [u8; 40],
+    /// Padding, always zero.
+    pub _pad2: [u8; 4],
+}
+
+/// How the fake Go1 fills the `wirelessRemote` block from a [`RemoteInput`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum RemoteInputMode {
+    /// From `buttons` and `sticks` (all zero: the remote at rest, or switched off).
+    #[default]
+    Fields = 0,
+    /// `raw` as it is.
+    Raw = 1,
+    /// Fresh random bytes in every reply (a garbled block).
+    Random = 2,
+}
+
+impl RemoteInputMode {
+    /// From the byte (unknown bytes read as [`Self::Fields`]).
+    pub fn from_u8(b: u8) -> Self {
+        match b {
+            1 => Self::Raw,
+            2 => Self::Random,
+            _ => Self::Fields,
+        }
+    }
+}
+
 /// A velocity command from the controller to the bridge.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
@@ -355,6 +414,24 @@ pub struct ControllerStatus {
     pub state: u8,
     /// Padding, always zero.
     pub _pad: [u8; 7],
+    /// Electrical power the robot draws from its battery, W, from the newest fresh robot state
+    /// ([`RobotState::battery_power_w`]); NaN when there is none.
+    pub power_w: f64,
+    /// Remote button bits of the newest fresh robot state (0 when none).
+    pub remote_buttons: u16,
+    /// Padding, always zero.
+    pub _pad2: [u8; 2],
+    /// Pauses from the remote's pause combination since start.
+    pub remote_pauses: u32,
+    /// Resumes from the remote's resume combination that were accepted.
+    pub remote_resumes: u32,
+    /// Holds because a stick moved beyond `remote.stick_deadband` (or the block was implausible)
+    /// while tracking.
+    pub remote_takeovers: u32,
+    /// Resumes from the remote that were refused (inputs unhealthy, wrong state, sticks moved).
+    pub remote_refused: u32,
+    /// Fresh robot states whose remote block was implausible (sticks not finite or beyond 1).
+    pub remote_invalid: u32,
 }
 
 impl ControllerStatus {
@@ -381,9 +458,14 @@ impl ControllerStatus {
     pub const HOLD_SHUTDOWN: u32 = 1 << 8;
     /// The loop itself stalled (stopped, swapped out, frozen) longer than `controller.max_stall_s`.
     pub const HOLD_STALL: u32 = 1 << 9;
+    /// The operator pressed the remote's pause combination (`remote.pause`).
+    pub const HOLD_REMOTE_PAUSE: u32 = 1 << 10;
+    /// The operator moved a remote stick beyond `remote.stick_deadband` while tracking, or the
+    /// remote block was implausible (any doubt means hold).
+    pub const HOLD_REMOTE_TAKEOVER: u32 = 1 << 11;
 
     /// Names of the hold-cause bits, in bit order (for status output and logs).
-    pub const HOLD_CAUSE_NAMES: [(u32, &'static str); 10] = [
+    pub const HOLD_CAUSE_NAMES: [(u32, &'static str); 12] = [
         (Self::HOLD_POSE_STALE, "pose_stale"),
         (Self::HOLD_GNSS_QUALITY, "gnss_quality"),
         (Self::HOLD_ROBOT_LINK, "robot_link"),
@@ -394,6 +476,8 @@ impl ControllerStatus {
         (Self::HOLD_RELOAD, "reload"),
         (Self::HOLD_SHUTDOWN, "shutdown"),
         (Self::HOLD_STALL, "stall"),
+        (Self::HOLD_REMOTE_PAUSE, "remote_pause"),
+        (Self::HOLD_REMOTE_TAKEOVER, "remote_takeover"),
     ];
 }
 

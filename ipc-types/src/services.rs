@@ -17,13 +17,13 @@ use iceoryx2::prelude::*;
 
 use crate::config::IpcConfig;
 use crate::samples::{
-    ControllerStatus, CtlReply, CtlRequest, DriverStatus, GnssFix, GroundTruth, ImuSample, RobotState,
+    ControllerStatus, CtlReply, CtlRequest, DriverStatus, GnssFix, GroundTruth, RemoteInput, ImuSample, RobotState,
     VelocityCommand,
 };
 
 /// Version of the sample layouts; it is part of every service name, so processes of different
 /// versions never connect.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// The iceoryx2 service flavour every process uses (inter-process shared memory, ports not `Send`).
 pub type Svc = ipc::Service;
@@ -92,6 +92,8 @@ pub const VELOCITY_COMMAND: Topic<VelocityCommand> = Topic::new("cmd/velocity", 
 pub const CONTROLLER_STATUS: Topic<ControllerStatus> = Topic::new("controller/status", EVERY_CYCLE);
 /// True pose of the fake Go1 (simulation only).
 pub const GROUND_TRUTH: Topic<GroundTruth> = Topic::new("sim/ground_truth", LATEST);
+/// The fake Go1's simulated remote (simulation only).
+pub const REMOTE_INPUT: Topic<RemoteInput> = Topic::new("sim/remote", LATEST);
 
 /// What went wrong while opening a node, service or port. Only returned at set-up, never in a loop.
 #[derive(Debug, thiserror::Error)]

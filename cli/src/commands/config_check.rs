@@ -19,6 +19,7 @@ use obqac_core::setup::{
 use obqac_core::sim::config::SIM_KEYS;
 use obqac_daemon::prepared::{Prepared, lever_arm};
 use obqac_daemon::recorder::{RECORDER_KEYS, RecorderConfig};
+use obqac_daemon::remote::{REMOTE_KEYS, RemoteConfig};
 use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS, Validate};
 use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig};
 use obqac_sensors::config_keys as keys;
@@ -37,7 +38,7 @@ pub struct ConfigCheckArgs {
 
 /// Every section's key declarations, in [`SECTIONS`] order: what `obqac config keys` prints and
 /// what the documented example is held to.
-pub const DECLARATIONS: [&Keys; 15] = [
+pub const DECLARATIONS: [&Keys; 16] = [
     &obqac_ipc::config::IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,
@@ -53,6 +54,7 @@ pub const DECLARATIONS: [&Keys; 15] = [
     &bridge_keys::FAKE_GO1_KEYS,
     &keys::FAKE_SENSORS_KEYS,
     &RECORDER_KEYS,
+    &REMOTE_KEYS,
 ];
 
 /// The declarations of section `name`.
@@ -93,6 +95,7 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
         }
         "sim" => parsed::<obqac_core::sim::SimConfig>(file, name),
         "recorder" => parsed::<RecorderConfig>(file, name),
+        "remote" => parsed::<RemoteConfig>(file, name),
         "bridge" => parsed::<BridgeConfig>(file, name),
         "fake_go1" => parsed::<FakeGo1Config>(file, name),
         // The controller reads the antenna lever arm from [gps] too: check its view as well.

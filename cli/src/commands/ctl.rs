@@ -107,8 +107,28 @@ pub fn status_text(r: &CtlReply) -> String {
         format!("config file    {} (digest {:016x})", r.origin(), r.config_digest),
         format!("recorder       {}", recorder_text(r)),
         format!("cpu latency    {}", cpu_latency_text(r)),
+        format!("power          {}", power_text(s.power_w)),
+        format!("remote         {}", remote_text(s)),
     ]
     .join("\n")
+}
+
+/// The robot's electrical power in words: "123.4 W" or "unknown (no fresh robot state)".
+pub fn power_text(w: f64) -> String {
+    if w.is_finite() { format!("{w:.1} W") } else { "unknown (no fresh robot state with cell voltages)".into() }
+}
+
+/// What the remote did since start, and which buttons it holds now.
+pub fn remote_text(s: &obqac_ipc::ControllerStatus) -> String {
+    format!(
+        "{} pauses, {} resumes ({} refused), {} takeovers, {} implausible blocks; buttons now {}",
+        s.remote_pauses,
+        s.remote_resumes,
+        s.remote_refused,
+        s.remote_takeovers,
+        s.remote_invalid,
+        obqac_ipc::remote::combo_name(s.remote_buttons)
+    )
 }
 
 /// The recorder's state in words: "recording", "disabled" or "stopped: No space left on device".
@@ -163,6 +183,15 @@ fn reply_json(r: &CtlReply) -> serde_json::Value {
         "cpu_latency": cpu_latency_text(r),
         "cpu_latency_held": r.cpu_latency == CpuLatencyState::Held as u8,
         "cpu_latency_us": r.cpu_latency_us,
+        "power_w": if s.power_w.is_finite() { Some(s.power_w) } else { None },
+        "remote": {
+            "pauses": s.remote_pauses,
+            "resumes": s.remote_resumes,
+            "refused": s.remote_refused,
+            "takeovers": s.remote_takeovers,
+            "implausible": s.remote_invalid,
+            "buttons": obqac_ipc::remote::combo_name(s.remote_buttons),
+        },
     })
 }
 

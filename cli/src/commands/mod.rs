@@ -5,6 +5,8 @@ pub mod config_check;
 pub mod config_keys;
 pub mod ctl;
 pub mod demo;
+pub mod doctor;
+pub mod fake_remote;
 pub mod output;
 pub mod reach;
 pub mod replay;

@@ -5,12 +5,14 @@
 pub mod config;
 pub mod observe;
 pub mod process;
+pub mod remote;
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 pub use config::StackSpec;
 pub use observe::Observer;
+pub use remote::FakeRemote;
 pub use process::{Proc, find_binary, free_udp_port, test_binary, wait_until};
 
 /// The processes of a stack, in start order.

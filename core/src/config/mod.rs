@@ -29,6 +29,7 @@ pub const SECTIONS: &[&str] = &[
     "fake_go1",
     "fake_sensors",
     "recorder",
+    "remote",
 ];
 
 /// Where the installed stack keeps its configuration.

@@ -1,49 +1,9 @@
 //! The 40-byte `wirelessRemote` block of HighState: `xRockerBtnDataStruct` of the SDK's `joystick.h`
 //! (`head[2]`, a 16-bit button union, floats `lx, rx, ry, L2, ly`, 16 idle bytes).
 
-/// Button bits of `xKeySwitchUnion` (GCC packs the bit-fields from bit 0 on little-endian).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Buttons(pub u16);
-
-impl Buttons {
-    /// R1.
-    pub const R1: u16 = 1 << 0;
-    /// L1.
-    pub const L1: u16 = 1 << 1;
-    /// START.
-    pub const START: u16 = 1 << 2;
-    /// SELECT.
-    pub const SELECT: u16 = 1 << 3;
-    /// R2.
-    pub const R2: u16 = 1 << 4;
-    /// L2.
-    pub const L2: u16 = 1 << 5;
-    /// F1.
-    pub const F1: u16 = 1 << 6;
-    /// F2.
-    pub const F2: u16 = 1 << 7;
-    /// A.
-    pub const A: u16 = 1 << 8;
-    /// B.
-    pub const B: u16 = 1 << 9;
-    /// X.
-    pub const X: u16 = 1 << 10;
-    /// Y.
-    pub const Y: u16 = 1 << 11;
-    /// D-pad up.
-    pub const UP: u16 = 1 << 12;
-    /// D-pad right.
-    pub const RIGHT: u16 = 1 << 13;
-    /// D-pad down.
-    pub const DOWN: u16 = 1 << 14;
-    /// D-pad left.
-    pub const LEFT: u16 = 1 << 15;
-
-    /// True when every bit of `mask` is set.
-    pub fn pressed(self, mask: u16) -> bool {
-        self.0 & mask == mask
-    }
-}
+/// Button bits of `xKeySwitchUnion`: defined once in `obqac_ipc::remote`, where the controller's
+/// `[remote]` combinations read their names.
+pub use obqac_ipc::remote::Buttons;
 
 /// The decoded remote block.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -8,14 +8,18 @@ use std::os::fd::AsRawFd;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use obqac_ipc::services::GROUND_TRUTH;
-use obqac_ipc::{GroundTruth, IpcConfig, IpcError, TopicPublisher, create_node, mono_ns};
+use obqac_ipc::services::{GROUND_TRUTH, REMOTE_INPUT};
+use obqac_ipc::{
+    GroundTruth, IpcConfig, IpcError, RemoteInput, RemoteInputMode, TopicPublisher, TopicSubscriber, create_node,
+    mono_ns,
+};
 use rand::{Rng, SeedableRng};
 use tracing::{info, warn};
 
 use super::body::{Battery, Body, target_from_cmd};
 use super::config::{CommandLoss, FakeGo1Config};
 use crate::codec::high_state::field;
+use crate::codec::remote::{Buttons, WirelessRemote};
 use crate::codec::{Cartesian, HIGH_STATE_LEN, Header, HighCmd, HighState, MotorState, sdk_accepts};
 use crate::rt::{PeriodicTimer, poll};
 
@@ -73,6 +77,8 @@ pub fn run(
     };
     let node = create_node(ipc, "obqac_fake_go1")?;
     let gt_pub = TopicPublisher::new(&node, GROUND_TRUTH)?;
+    let remote_sub = TopicSubscriber::new(&node, REMOTE_INPUT)?;
+    let mut remote = RemoteInput::default();
     let socket = UdpSocket::bind(&cfg.bind_addr).map_err(os(&format!("bind {}", cfg.bind_addr)))?;
     socket.set_nonblocking(true).map_err(os("set_nonblocking"))?;
     let local = socket.local_addr().map_err(os("local_addr"))?;
@@ -157,7 +163,14 @@ pub fn run(
             let before = tick;
             tick += steps;
             if let Some(to) = peer.filter(|_| tick / state_every != before / state_every) {
+                if let Ok(Some(r)) = remote_sub.latest() {
+                    if r.seq != remote.seq {
+                        info!(seq = r.seq, buttons = r.buttons, sticks = ?r.sticks, mode = r.mode, "remote input");
+                    }
+                    remote = r;
+                }
                 fill_state(&mut state, &body, &battery, mode, effective);
+                state.wireless_remote = remote_block(&remote, &mut rng);
                 let mut bytes = state.encode(reply_crc);
                 if cfg.corrupt_crc_rate > 0.0 && rng.r#gen::<f64>() < cfg.corrupt_crc_rate {
                     // A value no real state has, written after the CRC: a receiver that skipped the
@@ -185,6 +198,22 @@ pub fn run(
     }
     info!(?stats, "fake Go1 stopped");
     Ok(stats)
+}
+
+/// The `wirelessRemote` bytes of the simulated remote's newest input.
+fn remote_block(r: &RemoteInput, rng: &mut impl Rng) -> [u8; 40] {
+    match RemoteInputMode::from_u8(r.mode) {
+        RemoteInputMode::Fields => {
+            let [lx, rx, ry, ly] = r.sticks;
+            WirelessRemote { buttons: Buttons(r.buttons), lx, rx, ry, ly, ..WirelessRemote::default() }.to_bytes()
+        }
+        RemoteInputMode::Raw => r.raw,
+        RemoteInputMode::Random => {
+            let mut b = [0u8; 40];
+            rng.fill(&mut b[..]);
+            b
+        }
+    }
 }
 
 /// The parts of HighState that never change: header, SN (Go1 EDU), motors in servo mode.

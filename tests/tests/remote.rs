@@ -1,0 +1,193 @@
+//! Remote-controller takeover against the running stack: the fake Go1's simulated remote
+//! (`sim/remote`) presses buttons and moves sticks in the real HighState `wirelessRemote` block,
+//! the real bridge decodes it, and the controller acts on it. Checked on the controller's status
+//! and on what the fake robot's body does.
+
+mod common;
+
+use std::time::Duration;
+
+use common::Hil;
+use obqac_core::sim::Scenario;
+use obqac_ipc::remote::Buttons as B;
+use obqac::stack::FakeRemote;
+use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, IpcConfig, RemoteInput, RemoteInputMode};
+
+/// The defaults of `[remote]`.
+const PAUSE: u16 = B::L1 | B::X;
+const RESUME: u16 = B::L1 | B::Y;
+
+/// The simulated remote in the test's hand (unwrapping).
+struct Remote(FakeRemote);
+
+impl Remote {
+    fn new(h: &Hil) -> Self {
+        Self(FakeRemote::new(&IpcConfig { prefix: h.stack.spec.prefix.clone() }).unwrap())
+    }
+
+    fn send(&mut self, input: RemoteInput) {
+        self.0.send(input).unwrap();
+    }
+
+    fn buttons(&mut self, buttons: u16) {
+        self.0.buttons(buttons).unwrap();
+    }
+
+    fn sticks(&mut self, sticks: [f32; 4]) {
+        self.0.sticks(sticks).unwrap();
+    }
+
+    fn release(&mut self) {
+        self.buttons(0);
+    }
+}
+
+fn status(h: &Hil) -> ControllerStatus {
+    *h.obs.last_status().expect("a status")
+}
+
+fn wait_status(h: &mut Hil, what: &str, timeout: Duration, cond: impl Fn(&ControllerStatus) -> bool) -> ControllerStatus {
+    h.wait_for(timeout, what, |o| o.last_status().is_some_and(&cond));
+    status(h)
+}
+
+fn state(s: &ControllerStatus) -> ControllerState {
+    ControllerState::from_u8(s.state)
+}
+
+/// Waits until the statuses show the remote's buttons as `buttons` (the press reached the loop).
+fn wait_buttons_seen(h: &mut Hil, buttons: u16) {
+    wait_status(h, &format!("buttons {buttons:#06x} in the status"), Duration::from_secs(3), |s| {
+        s.remote_buttons == buttons
+    });
+}
+
+fn walking(h: &mut Hil) {
+    h.wait_for(Duration::from_secs(10), "the robot walking", |o| {
+        o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
+    });
+}
+
+fn standing(h: &mut Hil, after_ns: u64) {
+    h.wait_for(Duration::from_secs(2), "the robot standing", |o| {
+        o.truth().is_some_and(|t| t.t_ns > after_ns && t.u_true.iter().all(|v| v.abs() < 1e-9))
+    });
+}
+
+fn launch(name: &str) -> Hil {
+    let mut h = common::launch(name, Scenario::FieldCircle, &["[fake_go1]\nvelocity_tau_s = 0.0\n"], 5);
+    h.start_tracking();
+    walking(&mut h);
+    h
+}
+
+fn finish(mut h: Hil) {
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
+}
+
+#[test]
+fn remote_pause_holds_in_the_cycle_seen_resume_is_refused_while_unhealthy_and_sticks_take_over() {
+    let _x = common::exclusive();
+    let mut h = launch("remote_pause");
+    let mut remote = Remote::new(&h);
+    remote.release();
+    wait_buttons_seen(&mut h, 0);
+    let seen_from = h.obs.statuses.len();
+
+    // pause: the very status that first shows the combination is a hold with the remote's cause
+    remote.buttons(PAUSE);
+    let s = wait_status(&mut h, "a remote pause hold", Duration::from_secs(3), |s| state(s) == ControllerState::Hold);
+    let first = *h.obs.statuses[seen_from..].iter().find(|s| s.remote_buttons & PAUSE == PAUSE).expect("seen");
+    assert_eq!(state(&first), ControllerState::Hold, "the pause was seen in a cycle that still tracked");
+    assert_ne!(first.hold_causes & ControllerStatus::HOLD_REMOTE_PAUSE, 0, "causes {:#x}", first.hold_causes);
+    assert_eq!(first.u, [0.0; 4]);
+    assert_eq!(s.remote_pauses, 1);
+    standing(&mut h, s.t_ns);
+    remote.release();
+    wait_buttons_seen(&mut h, 0);
+
+    // resume refused while the GNSS driver is dead (pose stale)
+    assert!(h.stack.kill("obqac-gps"));
+    wait_status(&mut h, "pose stale", Duration::from_secs(3), |s| {
+        s.hold_causes & ControllerStatus::HOLD_POSE_STALE != 0
+    });
+    remote.buttons(RESUME);
+    let s = wait_status(&mut h, "a refused remote resume", Duration::from_secs(3), |s| s.remote_refused >= 1);
+    assert_eq!((state(&s), s.remote_resumes), (ControllerState::Hold, 0));
+    remote.release();
+    wait_buttons_seen(&mut h, 0);
+    h.stack.start("obqac-gps").unwrap();
+
+    // resume once healthy: a press each second until one is accepted (healthy_before_resume_s)
+    let mut presses = 0;
+    while status(&h).remote_resumes == 0 {
+        presses += 1;
+        assert!(presses <= 20, "no remote resume accepted after {presses} presses");
+        remote.buttons(RESUME);
+        let before = status(&h);
+        let s = wait_status(&mut h, "a remote resume outcome", Duration::from_secs(3), |s| {
+            s.remote_resumes + s.remote_refused > before.remote_resumes + before.remote_refused
+        });
+        remote.release();
+        wait_buttons_seen(&mut h, 0);
+        if s.remote_resumes == 0 {
+            h.run_for(Duration::from_millis(500));
+        }
+    }
+    wait_status(&mut h, "tracking after the remote resume", Duration::from_secs(2), |s| {
+        state(s) == ControllerState::Tracking
+    });
+    walking(&mut h);
+
+    // takeover: a stick beyond the deadband (0.3) holds; one inside it does not
+    remote.sticks([0.0, 0.2, 0.0, 0.0]);
+    h.run_for(Duration::from_millis(500));
+    assert_eq!(state(&status(&h)), ControllerState::Tracking, "a stick inside the deadband held");
+    remote.sticks([0.0, 0.0, 0.6, 0.0]);
+    let s = wait_status(&mut h, "a takeover hold", Duration::from_secs(3), |s| state(s) == ControllerState::Hold);
+    assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_TAKEOVER, 0, "causes {:#x}", s.hold_causes);
+    assert_eq!(s.remote_takeovers, 1);
+    standing(&mut h, s.t_ns);
+    // the takeover is an operator hold: no auto resume, and ctl resume works as usual
+    remote.sticks([0.0; 4]);
+    h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(10));
+    walking(&mut h);
+    let s = status(&h);
+    assert_eq!((s.remote_pauses, s.remote_resumes, s.remote_takeovers), (1, 1, 1));
+    assert!(s.power_w.is_finite() && s.power_w > 0.0, "power {}", s.power_w);
+    finish(h);
+}
+
+#[test]
+fn an_all_zero_remote_block_changes_nothing_and_a_garbled_one_holds_and_never_resumes() {
+    let _x = common::exclusive();
+    let mut h = launch("remote_garbage");
+    let mut remote = Remote::new(&h);
+    remote.send(RemoteInput { mode: RemoteInputMode::Raw as u8, raw: [0; 40], ..RemoteInput::default() });
+    h.run_for(Duration::from_secs(2));
+    let s = status(&h);
+    assert_eq!(state(&s), ControllerState::Tracking);
+    assert_eq!((s.remote_pauses, s.remote_takeovers, s.remote_invalid, s.remote_resumes), (0, 0, 0, 0));
+
+    // random bytes in every HighState: implausible sticks hold (any doubt means hold) ...
+    remote.send(RemoteInput { mode: RemoteInputMode::Random as u8, ..RemoteInput::default() });
+    let s = wait_status(&mut h, "a hold on the garbled block", Duration::from_secs(3), |s| {
+        state(s) == ControllerState::Hold
+    });
+    assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_TAKEOVER, 0, "causes {:#x}", s.hold_causes);
+    // ... and never resume, however long it lasts
+    h.run_for(Duration::from_secs(4));
+    let s = status(&h);
+    assert_eq!((state(&s), s.remote_resumes), (ControllerState::Hold, 0));
+    assert!(s.remote_invalid > 10, "implausible blocks counted: {}", s.remote_invalid);
+    // the resume buttons exactly, but NaN sticks: still no resume
+    let mut raw = [0u8; 40];
+    raw[2..4].copy_from_slice(&RESUME.to_le_bytes());
+    raw[4..8].copy_from_slice(&f32::NAN.to_le_bytes());
+    remote.send(RemoteInput { mode: RemoteInputMode::Raw as u8, raw, ..RemoteInput::default() });
+    h.run_for(Duration::from_secs(2));
+    let s = status(&h);
+    assert_eq!((state(&s), s.remote_resumes), (ControllerState::Hold, 0));
+    finish(h);
+}
