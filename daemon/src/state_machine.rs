@@ -192,9 +192,7 @@ impl StateMachine {
             S::Hold
                 if self.cfg.auto_resume
                     && self.current == 0
-                    && self.latched
-                        & OPERATOR_CAUSES
-                        == 0
+                    && self.latched & OPERATOR_CAUSES == 0
                     && self.healthy_long_enough(now_ns) =>
             {
                 self.state = S::Tracking;

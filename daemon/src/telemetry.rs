@@ -401,8 +401,9 @@ mod tests {
 
     #[test]
     fn records_without_the_power_fields_read_as_unknown_power() {
-        let mut v = serde_json::to_value(CycleRecord { power_w: 57.5, remote_buttons: 3, ..CycleRecord::default() })
-            .unwrap();
+        let mut v =
+            serde_json::to_value(CycleRecord { power_w: 57.5, remote_buttons: 3, ..CycleRecord::default() })
+                .unwrap();
         assert_eq!((v["power_w"].as_f64(), v["remote_buttons"].as_u64()), (Some(57.5), Some(3)));
         let o = v.as_object_mut().unwrap();
         o.remove("power_w");
@@ -410,7 +411,8 @@ mod tests {
         let old: CycleRecord = serde_json::from_value(v).unwrap();
         assert!(old.power_w.is_nan());
         assert_eq!(old.remote_buttons, 0);
-        let nan = serde_json::to_string(&CycleRecord { power_w: f64::NAN, ..CycleRecord::default() }).unwrap();
+        let nan =
+            serde_json::to_string(&CycleRecord { power_w: f64::NAN, ..CycleRecord::default() }).unwrap();
         assert!(nan.contains("\"power_w\":null"), "{nan}");
     }
 

@@ -95,7 +95,9 @@ pub enum ComboError {
     #[error("names no button")]
     Empty,
     /// A name that is not a button of `joystick.h`.
-    #[error("`{0}` is not a button name (R1, L1, START, SELECT, R2, L2, F1, F2, A, B, X, Y, UP, RIGHT, DOWN, LEFT)")]
+    #[error(
+        "`{0}` is not a button name (R1, L1, START, SELECT, R2, L2, F1, F2, A, B, X, Y, UP, RIGHT, DOWN, LEFT)"
+    )]
     UnknownButton(String),
     /// The same button twice.
     #[error("names `{0}` twice")]

@@ -246,7 +246,7 @@ impl RobotState {
 
 /// What the fake Go1's simulated remote reports (simulation only: the HIL tests and the operator
 /// press buttons and move sticks through it, see `obqac fake-remote`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("obqac::RemoteInput")]
 pub struct RemoteInput {
@@ -264,6 +264,13 @@ pub struct RemoteInput {
     pub raw: [u8; 40],
     /// Padding, always zero.
     pub _pad2: [u8; 4],
+}
+
+impl Default for RemoteInput {
+    /// The remote at rest: no button, sticks centred.
+    fn default() -> Self {
+        Self { seq: 0, sticks: [0.0; 4], buttons: 0, mode: 0, _pad: 0, raw: [0; 40], _pad2: [0; 4] }
+    }
 }
 
 /// How the fake Go1 fills the `wirelessRemote` block from a [`RemoteInput`].

@@ -17,8 +17,8 @@ use iceoryx2::prelude::*;
 
 use crate::config::IpcConfig;
 use crate::samples::{
-    ControllerStatus, CtlReply, CtlRequest, DriverStatus, GnssFix, GroundTruth, RemoteInput, ImuSample, RobotState,
-    VelocityCommand,
+    ControllerStatus, CtlReply, CtlRequest, DriverStatus, GnssFix, GroundTruth, ImuSample, RemoteInput,
+    RobotState, VelocityCommand,
 };
 
 /// Version of the sample layouts; it is part of every service name, so processes of different

@@ -31,7 +31,9 @@ fn doctor(config: &Path) -> (bool, Vec<String>) {
 fn verdict<'a>(lines: &'a [String], name: &str) -> &'a str {
     let line = lines
         .iter()
-        .find(|l| l.split_once("  ").is_some_and(|(_, rest)| rest.trim_start().starts_with(&format!("{name}:"))))
+        .find(|l| {
+            l.split_once("  ").is_some_and(|(_, rest)| rest.trim_start().starts_with(&format!("{name}:")))
+        })
         .unwrap_or_else(|| panic!("no line for {name} in\n{}", lines.join("\n")));
     line.split_whitespace().next().unwrap()
 }
@@ -58,7 +60,10 @@ fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
     let (ok, lines) = doctor(&config);
     assert!(!ok, "{}", lines.join("\n"));
     let link = lines.iter().find(|l| l.contains("robot link:")).unwrap();
-    assert!(link.starts_with("FAIL") && link.contains("in use") && link.contains("stop the bridge"), "{link}");
+    assert!(
+        link.starts_with("FAIL") && link.contains("in use") && link.contains("stop the bridge"),
+        "{link}"
+    );
 
     // doctor runs while the stack is stopped: only the fake robot and the simulated sensors stay
     for p in ["obqac-controller", "obqac-bridge", "obqac-gps", "obqac-imu"] {
@@ -66,10 +71,20 @@ fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
     }
     let (ok, lines) = doctor(&config);
     let all = lines.join("\n");
-    // where systemd is PID 1 the units are checked too, and this machine has none installed
+    // exit 0 exactly when no line failed (the machine's own checks, real-time rights and systemd
+    // units, may fail or warn where the test runs; the robot's and the sensors' must pass)
+    assert_eq!(ok, !lines.iter().any(|l| l.starts_with("FAIL")), "{all}");
     let systemd = std::fs::read_to_string("/proc/1/comm").is_ok_and(|c| c.trim() == "systemd");
-    assert!(ok || systemd, "doctor failed on the simulated stack:\n{all}");
-    let mut names = vec!["config", "robot link", "level flag", "robot identity", "battery", "gps device", "gnss fix", "imu device"];
+    let mut names = vec![
+        "config",
+        "robot link",
+        "level flag",
+        "robot identity",
+        "battery",
+        "gps device",
+        "gnss fix",
+        "imu device",
+    ];
     if !systemd {
         names.push("systemd units");
     }
@@ -88,7 +103,8 @@ fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
 
     // a silent robot: nothing listens at robot_addr
     let port = obqac::stack::free_udp_port().unwrap();
-    let silent = variant(&config, "silent_robot", &[("bridge", "robot_addr", format!("127.0.0.1:{port}").into())]);
+    let silent =
+        variant(&config, "silent_robot", &[("bridge", "robot_addr", format!("127.0.0.1:{port}").into())]);
     let (ok, lines) = doctor(&silent);
     assert!(!ok);
     let link = lines.iter().find(|l| l.contains("robot link:")).unwrap();

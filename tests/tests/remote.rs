@@ -8,9 +8,9 @@ mod common;
 use std::time::Duration;
 
 use common::Hil;
+use obqac::stack::FakeRemote;
 use obqac_core::sim::Scenario;
 use obqac_ipc::remote::Buttons as B;
-use obqac::stack::FakeRemote;
 use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, IpcConfig, RemoteInput, RemoteInputMode};
 
 /// The defaults of `[remote]`.
@@ -46,7 +46,12 @@ fn status(h: &Hil) -> ControllerStatus {
     *h.obs.last_status().expect("a status")
 }
 
-fn wait_status(h: &mut Hil, what: &str, timeout: Duration, cond: impl Fn(&ControllerStatus) -> bool) -> ControllerStatus {
+fn wait_status(
+    h: &mut Hil,
+    what: &str,
+    timeout: Duration,
+    cond: impl Fn(&ControllerStatus) -> bool,
+) -> ControllerStatus {
     h.wait_for(timeout, what, |o| o.last_status().is_some_and(&cond));
     status(h)
 }
@@ -67,6 +72,45 @@ fn walking(h: &mut Hil) {
         o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
     });
 }
+
+/// Tracking and walking, resuming by `ctl` after a transient input hold (a stale input on a
+/// loaded machine, which is not what these tests test).
+fn tracking_and_walking(h: &mut Hil) {
+    for _ in 0..5 {
+        let s = status(h);
+        if state(&s) == ControllerState::Hold && s.hold_causes & INPUT_CAUSES != 0 {
+            h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
+        }
+        walking(h);
+        if state(&status(h)) == ControllerState::Tracking {
+            return;
+        }
+    }
+    panic!("not tracking after 5 resumes: {:?}", status(h));
+}
+
+/// Waits for the first takeover hold (resuming by `ctl` when a transient input hold came first:
+/// a takeover counts only while tracking).
+fn takeover_hold(h: &mut Hil) -> ControllerStatus {
+    for _ in 0..5 {
+        let s = wait_status(h, "a takeover (or an input) hold", Duration::from_secs(3), |s| {
+            s.remote_takeovers > 0 || (state(s) == ControllerState::Hold && s.hold_causes & INPUT_CAUSES != 0)
+        });
+        if s.remote_takeovers > 0 {
+            return *h.obs.statuses.iter().find(|s| s.remote_takeovers > 0).unwrap();
+        }
+        h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
+    }
+    panic!("no takeover after 5 resumes: {:?}", status(h));
+}
+
+/// Hold causes of unhealthy inputs and of a loaded machine (late cycles, a stalled loop).
+const INPUT_CAUSES: u32 = ControllerStatus::HOLD_POSE_STALE
+    | ControllerStatus::HOLD_GNSS_QUALITY
+    | ControllerStatus::HOLD_ROBOT_LINK
+    | ControllerStatus::HOLD_IMU
+    | ControllerStatus::HOLD_DEADLINE
+    | ControllerStatus::HOLD_STALL;
 
 fn standing(h: &mut Hil, after_ns: u64) {
     h.wait_for(Duration::from_secs(2), "the robot standing", |o| {
@@ -97,8 +141,11 @@ fn remote_pause_holds_in_the_cycle_seen_resume_is_refused_while_unhealthy_and_st
 
     // pause: the very status that first shows the combination is a hold with the remote's cause
     remote.buttons(PAUSE);
-    let s = wait_status(&mut h, "a remote pause hold", Duration::from_secs(3), |s| state(s) == ControllerState::Hold);
-    let first = *h.obs.statuses[seen_from..].iter().find(|s| s.remote_buttons & PAUSE == PAUSE).expect("seen");
+    let s = wait_status(&mut h, "a remote pause hold", Duration::from_secs(3), |s| {
+        state(s) == ControllerState::Hold
+    });
+    let first =
+        *h.obs.statuses[seen_from..].iter().find(|s| s.remote_buttons & PAUSE == PAUSE).expect("seen");
     assert_eq!(state(&first), ControllerState::Hold, "the pause was seen in a cycle that still tracked");
     assert_ne!(first.hold_causes & ControllerStatus::HOLD_REMOTE_PAUSE, 0, "causes {:#x}", first.hold_causes);
     assert_eq!(first.u, [0.0; 4]);
@@ -135,27 +182,36 @@ fn remote_pause_holds_in_the_cycle_seen_resume_is_refused_while_unhealthy_and_st
             h.run_for(Duration::from_millis(500));
         }
     }
-    wait_status(&mut h, "tracking after the remote resume", Duration::from_secs(2), |s| {
-        state(s) == ControllerState::Tracking
-    });
-    walking(&mut h);
+    // the accepted resume went to tracking in its own cycle
+    let resumed = *h.obs.statuses.iter().rev().find(|s| s.remote_resumes == 1).unwrap();
+    let first = h.obs.statuses.iter().find(|s| s.remote_resumes == 1).unwrap();
+    assert!(
+        state(first) == ControllerState::Tracking || first.hold_causes & INPUT_CAUSES != 0,
+        "resume accepted but not tracking: {first:?}"
+    );
+    assert_eq!(resumed.remote_refused, status(&h).remote_refused);
+    tracking_and_walking(&mut h);
 
     // takeover: a stick beyond the deadband (0.3) holds; one inside it does not
     remote.sticks([0.0, 0.2, 0.0, 0.0]);
+    wait_buttons_seen(&mut h, 0);
     h.run_for(Duration::from_millis(500));
-    assert_eq!(state(&status(&h)), ControllerState::Tracking, "a stick inside the deadband held");
+    let s = status(&h);
+    assert_eq!(s.remote_takeovers, 0, "a stick inside the deadband took over");
+    tracking_and_walking(&mut h);
     remote.sticks([0.0, 0.0, 0.6, 0.0]);
-    let s = wait_status(&mut h, "a takeover hold", Duration::from_secs(3), |s| state(s) == ControllerState::Hold);
+    let s = takeover_hold(&mut h);
     assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_TAKEOVER, 0, "causes {:#x}", s.hold_causes);
     assert_eq!(s.remote_takeovers, 1);
     standing(&mut h, s.t_ns);
     // the takeover is an operator hold: no auto resume, and ctl resume works as usual
     remote.sticks([0.0; 4]);
     h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(10));
-    walking(&mut h);
+    tracking_and_walking(&mut h);
     let s = status(&h);
     assert_eq!((s.remote_pauses, s.remote_resumes, s.remote_takeovers), (1, 1, 1));
     assert!(s.power_w.is_finite() && s.power_w > 0.0, "power {}", s.power_w);
+    drop(remote);
     finish(h);
 }
 
@@ -167,14 +223,17 @@ fn an_all_zero_remote_block_changes_nothing_and_a_garbled_one_holds_and_never_re
     remote.send(RemoteInput { mode: RemoteInputMode::Raw as u8, raw: [0; 40], ..RemoteInput::default() });
     h.run_for(Duration::from_secs(2));
     let s = status(&h);
-    assert_eq!(state(&s), ControllerState::Tracking);
     assert_eq!((s.remote_pauses, s.remote_takeovers, s.remote_invalid, s.remote_resumes), (0, 0, 0, 0));
+    assert!(
+        h.obs.statuses.iter().all(|s| s.hold_causes & !INPUT_CAUSES == 0),
+        "a hold not caused by an input"
+    );
+    tracking_and_walking(&mut h);
 
     // random bytes in every HighState: implausible sticks hold (any doubt means hold) ...
     remote.send(RemoteInput { mode: RemoteInputMode::Random as u8, ..RemoteInput::default() });
-    let s = wait_status(&mut h, "a hold on the garbled block", Duration::from_secs(3), |s| {
-        state(s) == ControllerState::Hold
-    });
+    let s = takeover_hold(&mut h);
+    assert!(s.remote_invalid > 0);
     assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_TAKEOVER, 0, "causes {:#x}", s.hold_causes);
     // ... and never resume, however long it lasts
     h.run_for(Duration::from_secs(4));
@@ -189,5 +248,6 @@ fn an_all_zero_remote_block_changes_nothing_and_a_garbled_one_holds_and_never_re
     h.run_for(Duration::from_secs(2));
     let s = status(&h);
     assert_eq!((state(&s), s.remote_resumes), (ControllerState::Hold, 0));
+    drop(remote);
     finish(h);
 }

@@ -115,7 +115,11 @@ pub fn status_text(r: &CtlReply) -> String {
 
 /// The robot's electrical power in words: "123.4 W" or "unknown (no fresh robot state)".
 pub fn power_text(w: f64) -> String {
-    if w.is_finite() { format!("{w:.1} W") } else { "unknown (no fresh robot state with cell voltages)".into() }
+    if w.is_finite() {
+        format!("{w:.1} W")
+    } else {
+        "unknown (no fresh robot state with cell voltages)".into()
+    }
 }
 
 /// What the remote did since start, and which buttons it holds now.

@@ -265,8 +265,11 @@ fn power_lines(p: Option<&PowerStats>) -> Vec<String> {
     let Some(p) = p else {
         return vec!["power                  not recorded (no tracking cycle with a robot power)".into()];
     };
-    let per_m =
-        if p.energy_per_m.is_finite() { format!("{:.1} J/m", p.energy_per_m) } else { "n/a (did not move)".into() };
+    let per_m = if p.energy_per_m.is_finite() {
+        format!("{:.1} J/m", p.energy_per_m)
+    } else {
+        "n/a (did not move)".into()
+    };
     vec![
         format!("power (tracking)       mean {:.1} W, peak {:.1} W (n = {})", p.mean_w, p.peak_w, p.cycles),
         format!("energy (tracking)      {:.1} J over {:.2} m: {per_m}", p.energy_j, p.distance_m),
@@ -276,9 +279,17 @@ fn power_lines(p: Option<&PowerStats>) -> Vec<String> {
 /// Several recordings side by side: one column each.
 fn side_by_side(reports: &[Report]) {
     let num = |v: f64, d: usize| if v.is_finite() { format!("{v:.d$}") } else { "-".into() };
-    let power = |r: &Report, f: fn(&PowerStats) -> f64, d: usize| r.power.as_ref().map_or("-".into(), |p| num(f(p), d));
+    let power = |r: &Report, f: fn(&PowerStats) -> f64, d: usize| {
+        r.power.as_ref().map_or("-".into(), |p| num(f(p), d))
+    };
     let rows: Vec<(&str, Vec<String>)> = vec![
-        ("recording", reports.iter().map(|r| r.path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned())).collect()),
+        (
+            "recording",
+            reports
+                .iter()
+                .map(|r| r.path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned()))
+                .collect(),
+        ),
         ("controller", reports.iter().map(|r| r.prepared.controller.name().to_string()).collect()),
         ("tracking steps K", reports.iter().map(|r| r.metrics.k.to_string()).collect()),
         ("Xi (eq. 22)", reports.iter().map(|r| num(r.metrics.xi, 6)).collect()),
@@ -305,7 +316,8 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
             return Err(CliError::Usage("--plot takes one recording".into()));
         }
         if args.json {
-            let doc = serde_json::json!({ "recordings": reports.iter().map(Report::json).collect::<Vec<_>>() });
+            let doc =
+                serde_json::json!({ "recordings": reports.iter().map(Report::json).collect::<Vec<_>>() });
             crate::outln!("{}", serde_json::to_string_pretty(&doc).expect("plain values"));
         } else {
             side_by_side(&reports);
@@ -411,7 +423,12 @@ mod tests {
         // 100 cycles at 20 Hz moving 0.02 m each (2 m), 40 W then 60 W; an idle cycle at 500 W
         let mut c: Vec<CycleRecord> =
             (0..100).map(|k| tracking(k, 0.02 * k as f64, if k < 50 { 40.0 } else { 60.0 })).collect();
-        c.push(CycleRecord { cycle: 100, t_wake_ns: 5_000_000_000, power_w: 500.0, ..CycleRecord::default() });
+        c.push(CycleRecord {
+            cycle: 100,
+            t_wake_ns: 5_000_000_000,
+            power_w: 500.0,
+            ..CycleRecord::default()
+        });
         let p = power_stats(&c, 0.05).unwrap();
         assert_eq!(p.cycles, 100);
         assert!((p.mean_w - 50.0).abs() < 1e-9 && p.peak_w == 60.0, "{p:?}");

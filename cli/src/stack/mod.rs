@@ -12,8 +12,8 @@ use std::time::Duration;
 
 pub use config::StackSpec;
 pub use observe::Observer;
-pub use remote::FakeRemote;
 pub use process::{Proc, find_binary, free_udp_port, test_binary, wait_until};
+pub use remote::FakeRemote;
 
 /// The processes of a stack, in start order.
 pub const PROCESSES: [&str; 6] =

@@ -10,8 +10,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use obqac_ipc::services::{GROUND_TRUTH, REMOTE_INPUT};
 use obqac_ipc::{
-    GroundTruth, IpcConfig, IpcError, RemoteInput, RemoteInputMode, TopicPublisher, TopicSubscriber, create_node,
-    mono_ns,
+    GroundTruth, IpcConfig, IpcError, RemoteInput, RemoteInputMode, TopicPublisher, TopicSubscriber,
+    create_node, mono_ns,
 };
 use rand::{Rng, SeedableRng};
 use tracing::{info, warn};
@@ -205,7 +205,8 @@ fn remote_block(r: &RemoteInput, rng: &mut impl Rng) -> [u8; 40] {
     match RemoteInputMode::from_u8(r.mode) {
         RemoteInputMode::Fields => {
             let [lx, rx, ry, ly] = r.sticks;
-            WirelessRemote { buttons: Buttons(r.buttons), lx, rx, ry, ly, ..WirelessRemote::default() }.to_bytes()
+            WirelessRemote { buttons: Buttons(r.buttons), lx, rx, ry, ly, ..WirelessRemote::default() }
+                .to_bytes()
         }
         RemoteInputMode::Raw => r.raw,
         RemoteInputMode::Random => {

@@ -110,7 +110,9 @@ fn ipc_check(file: &ConfigFile) -> Check {
         Err(e) => return Check::fail("iceoryx2", e.to_string(), "fix [ipc] prefix"),
     };
     match obqac_ipc::cleanup::survey(&prefix) {
-        Err(e) => Check::fail("iceoryx2", format!("prefix `{prefix}`: {e}"), "check /dev/shm and /tmp/iceoryx2"),
+        Err(e) => {
+            Check::fail("iceoryx2", format!("prefix `{prefix}`: {e}"), "check /dev/shm and /tmp/iceoryx2")
+        }
         Ok(s) if !s.alive.is_empty() => Check::warn(
             "iceoryx2",
             format!("prefix `{prefix}`: {} live node(s): {}", s.alive.len(), s.alive.join(", ")),
@@ -121,7 +123,9 @@ fn ipc_check(file: &ConfigFile) -> Check {
             format!("prefix `{prefix}`: {} stale node(s) of crashed processes, {} files", s.dead, s.files),
             "harmless (the next process cleans them); or stop every process of the prefix and let it clean",
         ),
-        Ok(s) => Check::ok("iceoryx2", format!("prefix `{prefix}`: no live or stale node ({} files)", s.files)),
+        Ok(s) => {
+            Check::ok("iceoryx2", format!("prefix `{prefix}`: no live or stale node ({} files)", s.files))
+        }
     }
 }
 

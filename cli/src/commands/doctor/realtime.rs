@@ -52,7 +52,11 @@ fn scheduling(c: &ControllerConfig) -> Check {
 fn locking(c: &ControllerConfig) -> Check {
     const NAME: &str = "mlock";
     if !c.lock_memory {
-        return Check::warn(NAME, "controller.lock_memory = false", "set it to true: page faults in the loop miss deadlines");
+        return Check::warn(
+            NAME,
+            "controller.lock_memory = false",
+            "set it to true: page faults in the loop miss deadlines",
+        );
     }
     match mlock_permitted() {
         Ok(()) => Check::ok(NAME, "mlockall is permitted"),
@@ -74,7 +78,11 @@ fn core(c: &ControllerConfig) -> Check {
     const NAME: &str = "cpu core";
     let n = cpus_online();
     match c.core {
-        None => Check::warn(NAME, format!("controller.core is not set ({n} CPUs online)"), "pin the loop: set controller.core"),
+        None => Check::warn(
+            NAME,
+            format!("controller.core is not set ({n} CPUs online)"),
+            "pin the loop: set controller.core",
+        ),
         Some(k) if k < n => Check::ok(NAME, format!("controller.core = {k} exists ({n} CPUs online)")),
         Some(k) => Check::fail(
             NAME,
@@ -89,7 +97,9 @@ fn governor(c: &ControllerConfig) -> Check {
     let cpu = c.core.unwrap_or(0);
     let path = format!("/sys/devices/system/cpu/cpu{cpu}/cpufreq/scaling_governor");
     match std::fs::read_to_string(&path) {
-        Err(_) => Check::ok(NAME, format!("cpu{cpu} has no cpufreq governor (a VM, or the frequency is fixed)")),
+        Err(_) => {
+            Check::ok(NAME, format!("cpu{cpu} has no cpufreq governor (a VM, or the frequency is fixed)"))
+        }
         Ok(g) if g.trim() == "performance" => Check::ok(NAME, format!("cpu{cpu}: performance")),
         Ok(g) => Check::warn(
             NAME,

@@ -80,19 +80,30 @@ pub fn checks(file: &ConfigFile, timeout: Duration) -> Vec<Check> {
         Err(e) => return vec![Check::fail(NAME, e.to_string(), "fix [bridge]")],
     };
     let Some(robot) = cfg.robot_addr.to_socket_addrs().ok().and_then(|mut a| a.next()) else {
-        return vec![Check::fail(NAME, format!("cannot resolve {}", cfg.robot_addr), "set bridge.robot_addr")];
+        return vec![Check::fail(
+            NAME,
+            format!("cannot resolve {}", cfg.robot_addr),
+            "set bridge.robot_addr",
+        )];
     };
     let socket = match UdpSocket::bind(&cfg.bind_addr) {
         Ok(s) => s,
         Err(e) if e.kind() == ErrorKind::AddrInUse => {
             return vec![Check::fail(
                 NAME,
-                format!("bridge.bind_addr {} is in use (obqac-bridge runs, or another program holds it)", cfg.bind_addr),
+                format!(
+                    "bridge.bind_addr {} is in use (obqac-bridge runs, or another program holds it)",
+                    cfg.bind_addr
+                ),
                 "stop the bridge first (systemctl stop obqac-bridge), then run doctor again",
             )];
         }
         Err(e) => {
-            return vec![Check::fail(NAME, format!("cannot bind {}: {e}", cfg.bind_addr), "check bridge.bind_addr")];
+            return vec![Check::fail(
+                NAME,
+                format!("cannot bind {}: {e}", cfg.bind_addr),
+                "check bridge.bind_addr",
+            )];
         }
     };
     let _ = socket.set_read_timeout(Some(Duration::from_millis(5)));
@@ -104,7 +115,9 @@ pub fn checks(file: &ConfigFile, timeout: Duration) -> Vec<Check> {
     let Some((state, crc, after)) = heard.first else {
         let what = match (heard.bad_crc, heard.other, heard.wrong_source) {
             (0, 0, 0) => "nothing came back".to_string(),
-            (c, o, w) => format!("{c} datagrams with a bad CRC, {o} of another length or head, {w} from other addresses"),
+            (c, o, w) => format!(
+                "{c} datagrams with a bad CRC, {o} of another length or head, {w} from other addresses"
+            ),
         };
         return vec![Check::fail(
             NAME,
@@ -129,7 +142,8 @@ pub fn checks(file: &ConfigFile, timeout: Duration) -> Vec<Check> {
             ),
         )
     });
-    let crc_text = format!("the robot sends the {} CRC, the bridge the {} CRC", crc_name(crc), crc_name(our_crc));
+    let crc_text =
+        format!("the robot sends the {} CRC, the bridge the {} CRC", crc_name(crc), crc_name(our_crc));
     out.push(if sdk_accepts(state.header.level_flag, our_crc, false) || crc == our_crc {
         Check::ok("crc form", crc_text)
     } else {

@@ -30,9 +30,8 @@ fn access(name: &str, key: &str, path: &Path) -> Result<(), Check> {
             format!("plug the device in, check its udev link, or set {key}"),
         ));
     }
-    let c = CString::new(path.as_os_str().as_bytes()).map_err(|_| {
-        Check::fail(name, format!("{} has a NUL byte", path.display()), format!("set {key}"))
-    })?;
+    let c = CString::new(path.as_os_str().as_bytes())
+        .map_err(|_| Check::fail(name, format!("{} has a NUL byte", path.display()), format!("set {key}")))?;
     // SAFETY: access() only reads the NUL-terminated path we own.
     if unsafe { libc::access(c.as_ptr(), libc::R_OK | libc::W_OK) } != 0 {
         let e = std::io::Error::last_os_error();
@@ -126,17 +125,30 @@ fn gps(cfg: &GpsConfig, timeout: Duration) -> Vec<Check> {
         return vec![Check::fail(
             NAME,
             format!("{} bytes but no NMEA sentence with a valid checksum ({bad} rejected)", bytes.len()),
-            format!("wrong baud (gps.baud = {}) or not an NMEA stream: check the receiver's port settings", cfg.baud),
+            format!(
+                "wrong baud (gps.baud = {}) or not an NMEA stream: check the receiver's port settings",
+                cfg.baud
+            ),
         )];
     }
     let seen: Vec<String> = kinds.iter().map(|(k, n)| format!("{k} x{n}")).collect();
     let mut out = vec![Check::ok(
         NAME,
-        format!("{} at {} baud: {} sentences ({bad} rejected): {}", cfg.device.display(), cfg.baud, ok.len(), seen.join(", ")),
+        format!(
+            "{} at {} baud: {} sentences ({bad} rejected): {}",
+            cfg.device.display(),
+            cfg.baud,
+            ok.len(),
+            seen.join(", ")
+        ),
     )];
     let rank = obqac_ipc::gnss_quality_rank;
     out.push(match quality {
-        None => Check::fail("gnss fix", "no GGA sentence seen", "enable GGA output on the receiver (the driver needs it)"),
+        None => Check::fail(
+            "gnss fix",
+            "no GGA sentence seen",
+            "enable GGA output on the receiver (the driver needs it)",
+        ),
         Some(q) if rank(q) >= rank(cfg.min_quality) => {
             Check::ok("gnss fix", format!("GGA quality {q}, meets gps.min_quality = {}", cfg.min_quality))
         }
@@ -167,10 +179,16 @@ fn imu(cfg: &ImuConfig, timeout: Duration) -> Vec<Check> {
         return vec![Check::fail(
             NAME,
             format!("{} bytes but no VectorNav frame with a valid checksum ({bad} rejected)", bytes.len()),
-            format!("wrong baud (imu.baud = {}) or not a VectorNav: check the sensor's serial settings", cfg.baud),
+            format!(
+                "wrong baud (imu.baud = {}) or not a VectorNav: check the sensor's serial settings",
+                cfg.baud
+            ),
         )];
     }
-    let binary = ok.iter().filter(|(a, b)| vectornav::frame::kind(&bytes[*a..*b]) == vectornav::frame::Kind::Binary).count();
+    let binary = ok
+        .iter()
+        .filter(|(a, b)| vectornav::frame::kind(&bytes[*a..*b]) == vectornav::frame::Kind::Binary)
+        .count();
     let rate = ok.len() as f64 / t.as_secs_f64();
     vec![Check::ok(
         NAME,

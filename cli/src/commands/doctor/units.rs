@@ -6,8 +6,13 @@ use std::process::Command;
 use super::Check;
 
 /// The units `systemd/install.sh` installs.
-pub const UNITS: [&str; 5] =
-    ["obqac.target", "obqac-controller.service", "obqac-gps.service", "obqac-imu.service", "obqac-bridge.service"];
+pub const UNITS: [&str; 5] = [
+    "obqac.target",
+    "obqac-controller.service",
+    "obqac-gps.service",
+    "obqac-imu.service",
+    "obqac-bridge.service",
+];
 
 fn systemctl(verb: &str, unit: &str) -> Option<String> {
     let out = Command::new("systemctl").args([verb, unit]).output().ok()?;
@@ -19,8 +24,14 @@ fn unit(name: &str) -> Check {
     let active = systemctl("is-active", name).unwrap_or_default();
     let text = format!("{name}: {enabled}, {active}");
     match (enabled.as_str(), active.as_str()) {
-        ("" | "not-found", _) => Check::fail("systemd unit", text, "install the units: sudo systemd/install.sh"),
-        (_, "failed") => Check::fail("systemd unit", text, format!("read journalctl -u {name}, fix, systemctl restart {name}")),
+        ("" | "not-found", _) => {
+            Check::fail("systemd unit", text, "install the units: sudo systemd/install.sh")
+        }
+        (_, "failed") => Check::fail(
+            "systemd unit",
+            text,
+            format!("read journalctl -u {name}, fix, systemctl restart {name}"),
+        ),
         ("enabled" | "static" | "linked", _) => Check::ok("systemd unit", text),
         _ => Check::warn("systemd unit", text, format!("systemctl enable {name} (starts at boot)")),
     }
