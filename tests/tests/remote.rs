@@ -77,14 +77,16 @@ fn walking(h: &mut Hil) {
 /// loaded machine, which is not what these tests test).
 fn tracking_and_walking(h: &mut Hil) {
     for _ in 0..5 {
-        let s = status(h);
-        if state(&s) == ControllerState::Hold && s.hold_causes & INPUT_CAUSES != 0 {
-            h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
-        }
-        walking(h);
+        h.wait_for(Duration::from_secs(10), "walking, or an input hold", |o| {
+            let Some(s) = o.last_status() else { return false };
+            let walking = o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05);
+            (walking && state(s) == ControllerState::Tracking)
+                || (state(s) == ControllerState::Hold && s.hold_causes & INPUT_CAUSES != 0)
+        });
         if state(&status(h)) == ControllerState::Tracking {
             return;
         }
+        h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
     }
     panic!("not tracking after 5 resumes: {:?}", status(h));
 }
