@@ -171,6 +171,7 @@ mod tests {
         ("fake_go1", "state_rate_hz = 100.0"),
         ("fake_sensors", "gps_rate_hz = 10.0"),
         ("recorder", "max_file_mb = 64.0"),
+        ("remote", "stick_deadband = 0.4"),
     ];
 
     fn text(typo_in: Option<&str>) -> String {
