@@ -11,6 +11,7 @@ pub mod exit;
 pub mod logging;
 pub mod pool_alloc;
 pub mod rt_floor;
+pub mod remote;
 pub mod rt_thread;
 pub mod samples;
 pub mod sd_notify;

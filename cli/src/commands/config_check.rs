@@ -19,6 +19,7 @@ use obqac_core::setup::{
 use obqac_core::sim::config::SIM_KEYS;
 use obqac_daemon::prepared::{Prepared, lever_arm};
 use obqac_daemon::recorder::{RECORDER_KEYS, RecorderConfig};
+use obqac_daemon::remote::{REMOTE_KEYS, RemoteConfig};
 use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS, Validate};
 use obqac_live::{LIVE_KEYS, LiveConfig};
 use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig};
@@ -55,6 +56,7 @@ pub const DECLARATIONS: [&Keys; 16] = [
     &keys::FAKE_SENSORS_KEYS,
     &RECORDER_KEYS,
     &LIVE_KEYS,
+    &REMOTE_KEYS,
 ];
 
 /// The declarations of section `name`.
@@ -95,6 +97,7 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
         }
         "sim" => parsed::<obqac_core::sim::SimConfig>(file, name),
         "recorder" => parsed::<RecorderConfig>(file, name),
+        "remote" => parsed::<RemoteConfig>(file, name),
         "bridge" => parsed::<BridgeConfig>(file, name),
         "fake_go1" => parsed::<FakeGo1Config>(file, name),
         // The controller reads the antenna lever arm from [gps] too: check its view as well.
@@ -176,6 +179,7 @@ mod tests {
         ("fake_sensors", "gps_rate_hz = 10.0"),
         ("recorder", "max_file_mb = 64.0"),
         ("live", "rate_hz = 10.0"),
+        ("remote", "stick_deadband = 0.4"),
     ];
 
     fn text(typo_in: Option<&str>) -> String {

@@ -5,6 +5,7 @@
 pub mod config;
 pub mod observe;
 pub mod process;
+pub mod remote;
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -12,6 +13,7 @@ use std::time::Duration;
 pub use config::StackSpec;
 pub use observe::Observer;
 pub use process::{Proc, find_binary, free_udp_port, test_binary, wait_until};
+pub use remote::FakeRemote;
 
 /// The processes of a stack, in start order.
 pub const PROCESSES: [&str; 6] =

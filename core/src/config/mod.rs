@@ -30,6 +30,7 @@ pub const SECTIONS: &[&str] = &[
     "fake_sensors",
     "recorder",
     "live",
+    "remote",
 ];
 
 /// Where the installed stack keeps its configuration.
