@@ -26,6 +26,10 @@ enum Command {
     Reach(cli::reach::ReachArgs),
     /// Run several controllers on the same random starts and print the paper's comparison.
     Compare(cli::compare::CompareArgs),
+    /// The physical limit of a scenario: the whole-run optimal control bound on Xi.
+    Bound(cli::bound::BoundArgs),
+    /// Search the braking law's parameters on a scenario and its limits.
+    Tune(cli::tune::TuneArgs),
     /// Operator commands to the running obqac-controller of a configuration.
     Ctl(cli::ctl::CtlArgs),
     /// Metrics, loop statistics and figures of an obqac-controller recording.
@@ -53,6 +57,8 @@ fn main() -> ExitCode {
         Command::Demo(a) => cli::demo::run(a),
         Command::Reach(a) => cli::reach::run(a),
         Command::Compare(a) => cli::compare::run(a),
+        Command::Bound(a) => cli::bound::run(a),
+        Command::Tune(a) => cli::tune::run(a),
         Command::Ctl(a) => cli::ctl::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::Replay(a) => cli::replay::run(a),

@@ -653,3 +653,50 @@ pub fn plot_compare(
     }
     Ok(files)
 }
+
+/// The trade-off `obqac tune` found: mean Ξ against the median reach step of every candidate
+/// it evaluated (the best one in red).
+struct Tradeoff<'a> {
+    /// `(mean Xi, median reach step, is the best)`.
+    points: &'a [(f64, f64, bool)],
+}
+
+impl Figure for Tradeoff<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 750)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let (x0, x1) = padded(min_max(self.points.iter().map(|p| p.1)).unwrap_or((0.0, 1.0)));
+        let (y0, y1) = padded(min_max(self.points.iter().map(|p| p.0)).unwrap_or((0.0, 1.0)));
+        let mut chart = ChartBuilder::on(root)
+            .caption("obqac tune: every candidate (best in red)", (FONT, 22))
+            .margin(20)
+            .x_label_area_size(50)
+            .y_label_area_size(90)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc("median reach step")
+            .y_desc("mean Ξ")
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 16))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        chart.draw_series(self.points.iter().filter(|p| !p.2).map(|&(xi, reach, _)| {
+            Circle::new((reach, xi), 4, OBQAC_BLUE.filled())
+        }))?;
+        chart.draw_series(
+            self.points.iter().filter(|p| p.2).map(|&(xi, reach, _)| Circle::new((reach, xi), 8, LQR_RED.filled())),
+        )?;
+        Ok(())
+    }
+}
+
+/// `tune_tradeoff` (PNG and SVG): mean Ξ against the median reach step of `obqac tune`'s candidates.
+pub fn plot_tradeoff(dir: &Path, points: &[(f64, f64, bool)]) -> Result<Vec<PathBuf>, PlotError> {
+    if points.is_empty() {
+        return Err(PlotError::Empty("no candidates"));
+    }
+    save(dir, "tune_tradeoff", &Tradeoff { points })
+}

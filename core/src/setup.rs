@@ -7,7 +7,8 @@ use nalgebra::Matrix4;
 use serde::{Deserialize, Serialize};
 
 use crate::control::obqac::SolverChoice;
-use crate::control::{Limits, ObqacGains};
+use crate::control::obqac_braking::BrakingParams;
+use crate::control::{Limits, ObqacGains, ObqacLaw};
 use crate::path::{HeadingMode, PathConfig};
 
 /// Which controller runs.
@@ -272,6 +273,18 @@ pub struct ObqacConfig {
     pub w: Option<[[f64; 4]; 4]>,
     /// QP solver: "auto" (closed form for diagonal W), "clamp" or "clarabel".
     pub solver: SolverChoice,
+    /// Correction law: "authors" or "braking".
+    pub law: ObqacLaw,
+    /// Braking law: linear position gain near the path, 1/s.
+    pub brake_gain_pos: f64,
+    /// Braking law: linear heading gain near the path, 1/s.
+    pub brake_gain_heading: f64,
+    /// Braking law: fraction of the acceleration limits its braking curves assume.
+    pub brake_accel_fraction: f64,
+    /// Braking law: preview steps scanned for the intercept.
+    pub intercept_steps: usize,
+    /// Braking law: fraction of the velocity limits the intercept assumes.
+    pub intercept_speed_fraction: f64,
 }
 
 impl Default for ObqacConfig {
@@ -286,6 +299,12 @@ impl Default for ObqacConfig {
             w_diag: [1.0; 4],
             w: None,
             solver: SolverChoice::Auto,
+            law: g.law,
+            brake_gain_pos: g.braking.gain_pos,
+            brake_gain_heading: g.braking.gain_heading,
+            brake_accel_fraction: g.braking.accel_fraction,
+            intercept_steps: g.braking.intercept_steps,
+            intercept_speed_fraction: g.braking.intercept_speed_fraction,
         }
     }
 }
@@ -309,6 +328,14 @@ impl ObqacConfig {
             l2: self.l2,
             w: self.weight(),
             solver: self.solver,
+            law: self.law,
+            braking: BrakingParams {
+                gain_pos: self.brake_gain_pos,
+                gain_heading: self.brake_gain_heading,
+                accel_fraction: self.brake_accel_fraction,
+                intercept_steps: self.intercept_steps,
+                intercept_speed_fraction: self.intercept_speed_fraction,
+            },
         }
     }
 }
@@ -321,6 +348,11 @@ impl Validate for ObqacConfig {
         OBQAC_KEYS.number("l1", self.l1)?;
         OBQAC_KEYS.number("l2", self.l2)?;
         OBQAC_KEYS.numbers("w_diag", &self.w_diag, None)?;
+        OBQAC_KEYS.number("brake_gain_pos", self.brake_gain_pos)?;
+        OBQAC_KEYS.number("brake_gain_heading", self.brake_gain_heading)?;
+        OBQAC_KEYS.number("brake_accel_fraction", self.brake_accel_fraction)?;
+        OBQAC_KEYS.integer("intercept_steps", self.intercept_steps as i64)?;
+        OBQAC_KEYS.number("intercept_speed_fraction", self.intercept_speed_fraction)?;
         let w = self.weight();
         if let Err(e) = crate::control::qp::check_spd(&w) {
             let shown = format!("{:?}", self.w.unwrap_or_default());
@@ -607,6 +639,48 @@ pub const OBQAC_KEYS: Keys = Keys {
             Allowed::OneOf(&["auto", "clamp", "clarabel"]),
             Apply::Reload,
             "QP solver: \"auto\" (closed form for diagonal W, Clarabel otherwise), \"clamp\" (closed form; only for a diagonal W) or \"clarabel\"",
+        ),
+        key(
+            "law",
+            Some("\"authors\""),
+            Allowed::OneOf(&["authors", "braking"]),
+            Apply::Reload,
+            "Correction law: \"authors\" (the linear (1 - k) e of the paper's code) or \"braking\" (square-root braking curve and intercept; the brake_* and intercept_* keys)",
+        ),
+        key(
+            "brake_gain_pos",
+            Some("1.5"),
+            Allowed::positive(100.0),
+            Apply::Reload,
+            "Braking law: linear position gain near the path, 1/s",
+        ),
+        key(
+            "brake_gain_heading",
+            Some("1.0"),
+            Allowed::positive(100.0),
+            Apply::Reload,
+            "Braking law: linear heading gain near the path, 1/s",
+        ),
+        key(
+            "brake_accel_fraction",
+            Some("0.7"),
+            Allowed::positive(1.0),
+            Apply::Reload,
+            "Braking law: fraction of limits.accel_max its braking curves assume",
+        ),
+        key(
+            "intercept_steps",
+            Some("60"),
+            Allowed::int(0, 200),
+            Apply::Reload,
+            "Braking law: preview steps scanned for the intercept (0: chase P_k)",
+        ),
+        key(
+            "intercept_speed_fraction",
+            Some("0.9"),
+            Allowed::positive(1.0),
+            Apply::Reload,
+            "Braking law: fraction of limits.velocity_max the intercept assumes the robot reaches",
         ),
     ],
 };

@@ -10,7 +10,7 @@ use std::cell::Cell;
 
 use obqac_core::config::ConfigFile;
 use obqac_core::control::obqac::SolverChoice;
-use obqac_core::control::{Controller, ControllerSpec, Obqac, ObqacGains, StepInput};
+use obqac_core::control::{Controller, ControllerSpec, Obqac, ObqacGains, ObqacLaw, StepInput};
 use obqac_core::model::{self, Control, State};
 use obqac_core::setup::ControllerKind;
 use obqac_core::sim::{Experiment, Scenario};
@@ -133,6 +133,17 @@ fn obqac_step_with_clarabel_allocates_once_per_step_as_documented() {
         (1..=2 * 1950).contains(&n),
         "{n} allocations in 1950 Clarabel steps (documented: about one per step)"
     );
+}
+
+#[test]
+fn obqac_step_with_the_braking_law_allocates_nothing() {
+    // The braking-aware law (closed form plus the intercept scan) may run in the real-time loop.
+    let exp = Experiment::new(Some(Scenario::PaperSim), &ConfigFile::default()).unwrap();
+    let setup = exp.run_setup();
+    let gains = ObqacGains { law: ObqacLaw::Braking, ..ObqacGains::default() };
+    let ctrl = Obqac::new(gains, setup.limits, setup.ts).unwrap();
+    assert_eq!(ctrl.solver_name(), "clamp");
+    assert_eq!(allocations_in_steps_of(&exp, Box::new(ctrl), 2000), 0);
 }
 
 #[test]

@@ -40,7 +40,7 @@ pub struct CompareArgs {
     /// Seed of the random starts.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Comma-separated controllers: obqac, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N]
+    /// Comma-separated controllers: obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N]
     /// (N = horizon; without it the config's horizon).
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_CONTROLLERS)]
     pub controllers: Vec<ControllerToken>,
@@ -70,6 +70,8 @@ pub struct ControllerToken {
     pub horizon: Option<usize>,
     /// LQR output clamped onto the limits.
     pub saturate: bool,
+    /// OBQAC with the braking-aware law (`obqac-braking`), whatever `[obqac] law` says.
+    pub braking: bool,
 }
 
 impl FromStr for ControllerToken {
@@ -84,19 +86,20 @@ impl FromStr for ControllerToken {
             }
             _ => (label.as_str(), None),
         };
+        let braking = base == "obqac-braking" && horizon.is_none();
         let (kind, saturate) = match base {
-            "obqac" if horizon.is_none() => (ControllerKind::Obqac, false),
+            "obqac" | "obqac-braking" if horizon.is_none() => (ControllerKind::Obqac, false),
             "nmpc" => (ControllerKind::Nmpc, false),
             "inmpc" => (ControllerKind::Inmpc, false),
             "lqr" => (ControllerKind::Lqr, false),
             "lqr-sat" => (ControllerKind::Lqr, true),
             _ => {
                 return Err(format!(
-                    "unknown controller `{s}` (expected obqac, nmpc[-N], inmpc[-N], lqr[-N] or lqr-sat[-N])"
+                    "unknown controller `{s}` (expected obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N] or lqr-sat[-N])"
                 ));
             }
         };
-        Ok(Self { label: label.clone(), kind, horizon, saturate })
+        Ok(Self { label: label.clone(), kind, horizon, saturate, braking })
     }
 }
 
@@ -216,6 +219,9 @@ fn specs(args: &CompareArgs, exp: &Experiment) -> anyhow::Result<Vec<ControllerS
                 exp.spec(Some(t.kind), t.horizon).with_context(|| format!("controller `{}`", t.label))?;
             if let ControllerSpec::Lqr(c) = &mut spec {
                 c.saturate |= t.saturate;
+            }
+            if let (ControllerSpec::Obqac(g), true) = (&mut spec, t.braking) {
+                g.law = obqac_core::control::ObqacLaw::Braking;
             }
             spec.build(setup.limits, setup.ts).with_context(|| format!("controller `{}`", t.label))?;
             Ok(spec)

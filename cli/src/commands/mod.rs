@@ -1,5 +1,6 @@
 //! The `obqac` command-line tool: one module per subcommand.
 
+pub mod bound;
 pub mod compare;
 pub mod config_check;
 pub mod config_keys;
@@ -10,6 +11,7 @@ pub mod reach;
 pub mod replay;
 pub mod report;
 pub mod sim;
+pub mod tune;
 
 use std::path::PathBuf;
 

@@ -67,7 +67,7 @@ pub struct SimArgs {
     pub plot: Option<PathBuf>,
 }
 
-fn parse_start(s: &str) -> Result<(f64, f64, f64), String> {
+pub(crate) fn parse_start(s: &str) -> Result<(f64, f64, f64), String> {
     let v: Vec<f64> = s
         .split(',')
         .map(|p| p.trim().parse::<f64>().map_err(|_| format!("`{p}` is not a number")))

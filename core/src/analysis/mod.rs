@@ -2,6 +2,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod bound;
 pub mod metrics;
 pub mod reach;
 pub mod summary;

@@ -78,9 +78,10 @@ impl ControllerSpec {
         }
     }
 
-    /// Name used in reports (`obqac`, `nmpc-20`, `inmpc-20`, `lqr`, `lqr-sat`).
+    /// Name used in reports (`obqac`, `obqac-braking`, `nmpc-20`, `inmpc-20`, `lqr`, `lqr-sat`).
     pub fn label(&self) -> String {
         match self {
+            Self::Obqac(g) if g.law == super::ObqacLaw::Braking => "obqac-braking".into(),
             Self::Obqac(_) => "obqac".into(),
             Self::Nmpc(p, _) => format!("nmpc-{}", p.horizon),
             Self::Inmpc(p, _) => format!("inmpc-{}", p.horizon),

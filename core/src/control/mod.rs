@@ -8,6 +8,7 @@ pub mod limits;
 pub mod lqr;
 pub mod mpc;
 pub mod obqac;
+pub mod obqac_braking;
 pub mod qp;
 
 use std::time::Duration;
@@ -17,7 +18,7 @@ use crate::time::Clock;
 
 pub use factory::{BuildError, ControllerSpec};
 pub use limits::{Bounds, Limits, Violations};
-pub use obqac::{Obqac, ObqacGains};
+pub use obqac::{Obqac, ObqacGains, ObqacLaw};
 
 /// What a controller sees at step k.
 #[derive(Clone, Copy)]

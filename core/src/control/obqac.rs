@@ -9,13 +9,28 @@
 //! i.e. `D2 = Ts nu_ref + delta_e e + ...` with `delta_e = 1 - k`: the stability argument of
 //! section III-D. `k = 0` with no integrators is the literal eq. 7 (steer to `P_{k+1}` in one
 //! step), which does not converge under the paper's acceleration limits.
+//!
+//! With `law = Braking` the term `(P_{k+1} - P_k) + (1 - k) e` is replaced by the braking-aware
+//! correction of [`super::obqac_braking`] (times `Ts`); integrators and QP are the same.
 
 use nalgebra::Matrix4;
 use serde::{Deserialize, Serialize};
 
+use super::obqac_braking::{self, BrakingParams};
 use super::qp::{ClarabelQp, QpError, QpSolver, is_diagonal};
 use super::{Controller, Limits, StepInput, StepOutput};
 use crate::model::{Control, State, state_error, world_to_body};
+
+/// Which correction law OBQAC uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObqacLaw {
+    /// The authors' linear correction `(1 - k) e`.
+    #[default]
+    Authors,
+    /// The braking-aware correction with an intercept ([`super::obqac_braking`]).
+    Braking,
+}
 
 /// Which QP solver OBQAC uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -47,6 +62,10 @@ pub struct ObqacGains {
     pub w: Matrix4<f64>,
     /// QP solver.
     pub solver: SolverChoice,
+    /// Correction law.
+    pub law: ObqacLaw,
+    /// Parameters of the braking law (used when `law` is `Braking`).
+    pub braking: BrakingParams,
 }
 
 impl Default for ObqacGains {
@@ -59,6 +78,8 @@ impl Default for ObqacGains {
             l2: 0.53,
             w: Matrix4::identity(),
             solver: SolverChoice::Auto,
+            law: ObqacLaw::Authors,
+            braking: BrakingParams::default(),
         }
     }
 }
@@ -102,24 +123,37 @@ impl Obqac {
     }
 
     /// The unconstrained body-frame command `b` of this step (advances the integrators).
-    fn desired_command(&mut self, q: &State, p_k: &State, p_next: &State) -> Control {
+    /// `reference` holds `P_k, P_{k+1}, ...` (at least two points).
+    fn desired_command(&mut self, q: &State, u_prev: &Control, reference: &[State]) -> Control {
         let g = &self.gains;
+        let (p_k, p_next) = (&reference[0], &reference[1]);
         let e = state_error(p_k, q);
         self.u1 = self.u1 * g.l1 + e * self.ts;
         self.u2 = self.u2 * g.l2 + self.u1 * self.ts;
-        let d_ref = state_error(p_next, p_k);
-        let d2 = d_ref + e * (1.0 - g.k) + self.u1 * g.k1 + self.u2 * g.k2;
+        let correction = match g.law {
+            ObqacLaw::Authors => state_error(p_next, p_k) + e * (1.0 - g.k),
+            ObqacLaw::Braking => {
+                obqac_braking::desired_rate(q, u_prev, reference, &g.braking, &self.limits, self.ts) * self.ts
+            }
+        };
+        let d2 = correction + self.u1 * g.k1 + self.u2 * g.k2;
         world_to_body(q[0], &d2) / self.ts
     }
 }
 
 impl Controller for Obqac {
     fn name(&self) -> String {
-        "obqac".into()
+        match self.gains.law {
+            ObqacLaw::Authors => "obqac".into(),
+            ObqacLaw::Braking => "obqac-braking".into(),
+        }
     }
 
     fn preview(&self) -> usize {
-        1
+        match self.gains.law {
+            ObqacLaw::Authors => 1,
+            ObqacLaw::Braking => self.gains.braking.intercept_steps.max(1),
+        }
     }
 
     fn reset(&mut self) {
@@ -128,16 +162,20 @@ impl Controller for Obqac {
     }
 
     fn step(&mut self, input: &StepInput<'_>) -> StepOutput {
-        let (p_k, p_next) = match input.reference {
-            [a, b, ..] => (a, b),
-            [a] => (a, a),
+        let single;
+        let reference = match input.reference {
+            [_, _, ..] => input.reference,
+            [a] => {
+                single = [*a, *a];
+                &single[..]
+            }
             [] => {
                 // No reference: brake within the rate limits.
                 let bounds = self.limits.admissible(&input.u_prev, self.ts);
                 return StepOutput { u: bounds.clamp(&Control::zeros()), ..hold_output() };
             }
         };
-        let b = self.desired_command(&input.q, p_k, p_next);
+        let b = self.desired_command(&input.q, &input.u_prev, reference);
         if b.iter().any(|v| !v.is_finite()) {
             // Non-finite input (a NaN pose): brake within the rate limits, never propagate NaN.
             self.reset();

@@ -1,0 +1,194 @@
+//! The braking-aware correction of OBQAC (`[obqac] law = "braking"`): the same single-step QP,
+//! with the authors' linear correction `(1 - k) e / Ts` replaced by two things.
+//!
+//! - A square-root controller (the shape flight controllers use for acceleration-limited
+//!   position control): linear with gain `p` near the path and on the braking curve
+//!   `sqrt(2 a |e|)` far from it, so the robot approaches as fast as it can still brake from.
+//!   `a` is a fraction of the acceleration the rate box allows in the error's body-frame
+//!   direction (position) or about the yaw axis (heading).
+//! - An intercept: the earliest preview point `P_{k+j}` the robot can reach in `j` steps given
+//!   its speed and acceleration limits. The law then tracks the virtual point
+//!   `P_{k+j-1} - (j - 1) Ts nu_j` moving with the reference velocity `nu_j` there, i.e. it aims
+//!   to be at `P_{k+j}` at step `k + j` with the reference's velocity (cutting across a curve
+//!   instead of chasing it, and arriving matched, not overshooting). With `j = 1` this is the
+//!   chase of `P_k` with feed-forward `P_{k+1} - P_k`, the authors' form.
+//!
+//! The authors' two integrators are kept; every constraint stays exact because the QP clamps.
+//! One step is a closed form plus a scan of at most `intercept_steps` preview points: no
+//! allocation, no solver.
+
+use crate::model::{Control, State, THETA, world_to_body, wrap_angle};
+
+use super::Limits;
+
+/// Parameters of the braking-aware correction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BrakingParams {
+    /// Linear gain of the position correction near the path, 1/s.
+    pub gain_pos: f64,
+    /// Linear gain of the heading correction near the path, 1/s.
+    pub gain_heading: f64,
+    /// Fraction of the acceleration limits the braking curves assume, (0, 1].
+    pub accel_fraction: f64,
+    /// Preview points scanned for the intercept (0 or 1: always track `P_k`).
+    pub intercept_steps: usize,
+    /// Fraction of the velocity limit the intercept assumes the robot can reach, (0, 1].
+    pub intercept_speed_fraction: f64,
+}
+
+impl Default for BrakingParams {
+    fn default() -> Self {
+        Self {
+            gain_pos: 1.5,
+            gain_heading: 1.0,
+            accel_fraction: 0.7,
+            intercept_steps: 60,
+            intercept_speed_fraction: 0.9,
+        }
+    }
+}
+
+/// The square-root controller: `p e` for `|e| <= a / p^2`, else
+/// `sign(e) sqrt(2 a (|e| - a / (2 p^2)))` (continuous, with continuous slope).
+pub fn sqrt_controller(e: f64, p: f64, a: f64) -> f64 {
+    if p <= 0.0 || a <= 0.0 {
+        return p.max(0.0) * e;
+    }
+    let knee = a / (p * p);
+    if e.abs() <= knee { p * e } else { e.signum() * (2.0 * a * (e.abs() - 0.5 * knee)).sqrt() }
+}
+
+/// Distance covered in `t` seconds from speed `s0` towards a point, accelerating at `a` up to `v`.
+fn reach_distance(s0: f64, a: f64, v: f64, t: f64) -> f64 {
+    let s0 = s0.clamp(-v, v);
+    let t1 = (v - s0) / a;
+    if t <= t1 { s0 * t + 0.5 * a * t * t } else { (v * v - s0 * s0) / (2.0 * a) + v * (t - t1) }
+}
+
+/// The largest acceleration along the world-frame unit direction `(dx, dy)` that the body-frame
+/// rate box allows at heading `theta`.
+fn accel_along(theta: f64, dx: f64, dy: f64, limits: &Limits) -> f64 {
+    let d = world_to_body(theta, &State::new(0.0, dx, dy, 0.0));
+    let ax = limits.accel_max[1] / d[1].abs().max(1e-9);
+    let ay = limits.accel_max[2] / d[2].abs().max(1e-9);
+    ax.min(ay)
+}
+
+/// Same for the velocity box.
+fn speed_along(theta: f64, dx: f64, dy: f64, limits: &Limits) -> f64 {
+    let d = world_to_body(theta, &State::new(0.0, dx, dy, 0.0));
+    let vx = limits.velocity_max[1] / d[1].abs().max(1e-9);
+    let vy = limits.velocity_max[2] / d[2].abs().max(1e-9);
+    vx.min(vy)
+}
+
+/// The intercept index `j >= 1`: the first preview point the robot can reach in `j` steps.
+/// `v_world` is the robot's current world-frame velocity.
+fn intercept(
+    q: &State,
+    v_world: &State,
+    reference: &[State],
+    p: &BrakingParams,
+    limits: &Limits,
+    ts: f64,
+) -> usize {
+    let last = reference.len() - 1;
+    let max_j = p.intercept_steps.min(last);
+    for j in 1..=max_j {
+        let (dx, dy) = (reference[j][1] - q[1], reference[j][2] - q[2]);
+        let d = dx.hypot(dy);
+        if d < 1e-9 {
+            return j;
+        }
+        let (ux, uy) = (dx / d, dy / d);
+        let a = accel_along(q[THETA], ux, uy, limits) * p.accel_fraction;
+        let v = speed_along(q[THETA], ux, uy, limits) * p.intercept_speed_fraction;
+        let s0 = v_world[1] * ux + v_world[2] * uy;
+        if d <= reach_distance(s0, a, v, j as f64 * ts) {
+            return j;
+        }
+    }
+    max_j.max(1)
+}
+
+/// The world-frame velocity the braking law wants (before the integrators), as a state rate
+/// `(omega, vx, vy, vz)`. `reference[0] = P_k`; at least two points.
+pub fn desired_rate(
+    q: &State,
+    u_prev: &Control,
+    reference: &[State],
+    p: &BrakingParams,
+    limits: &Limits,
+    ts: f64,
+) -> State {
+    let v_world = crate::model::body_to_world(q[THETA], u_prev);
+    let j = intercept(q, &v_world, reference, p, limits, ts);
+    // The reference velocity at the intercept and the virtual point moving with it.
+    let nu = (reference[j] - reference[j - 1]) / ts;
+    let virt = reference[j - 1] - nu * ((j - 1) as f64 * ts);
+    let (ex, ey) = (virt[1] - q[1], virt[2] - q[2]);
+    let dist = ex.hypot(ey);
+    let (cx, cy) = if dist > 1e-12 {
+        let a = accel_along(q[THETA], ex / dist, ey / dist, limits) * p.accel_fraction;
+        let s = sqrt_controller(dist, p.gain_pos, a) / dist;
+        (s * ex, s * ey)
+    } else {
+        (0.0, 0.0)
+    };
+    // Heading: chase P_k's heading with the reference yaw rate as feed-forward.
+    let nu0 = (reference[1] - reference[0]) / ts;
+    let e_theta = wrap_angle(reference[0][THETA] - q[THETA]);
+    let c_theta = sqrt_controller(e_theta, p.gain_heading, limits.accel_max[0] * p.accel_fraction);
+    let ez = reference[0][3] - q[3];
+    let cz = sqrt_controller(ez, p.gain_pos, limits.accel_max[3] * p.accel_fraction);
+    State::new(nu0[THETA] + c_theta, nu[1] + cx, nu[2] + cy, nu0[3] + cz)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sqrt_controller_is_linear_near_zero_and_a_braking_curve_far_away() {
+        let (p, a) = (2.0, 0.5);
+        assert!((sqrt_controller(0.05, p, a) - 0.1).abs() < 1e-12);
+        assert!((sqrt_controller(-0.05, p, a) + 0.1).abs() < 1e-12);
+        // At the knee a/p^2 both pieces give a/p.
+        let knee = a / (p * p);
+        assert!((sqrt_controller(knee + 1e-9, p, a) - a / p).abs() < 1e-6);
+        // Far away: the speed one can brake from over |e| - knee/2.
+        let e = 4.0;
+        assert!((sqrt_controller(e, p, a) - (2.0 * a * (e - knee / 2.0)).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn on_a_straight_line_the_intercept_is_the_chase() {
+        let ts = 0.05;
+        let refs: Vec<State> = (0..40).map(|i| State::new(0.0, 0.5 * ts * i as f64, 0.0, 0.0)).collect();
+        let q = refs[0];
+        let u_prev = Control::new(0.0, 0.5, 0.0, 0.0);
+        let r = desired_rate(&q, &u_prev, &refs, &BrakingParams::default(), &Limits::default(), ts);
+        assert!((r - State::new(0.0, 0.5, 0.0, 0.0)).norm() < 1e-9, "{r}");
+    }
+
+    #[test]
+    fn far_from_a_curve_the_law_aims_ahead() {
+        // A circle of radius 2 at 0.35 m/s; the robot at its centre, at rest.
+        let ts = 0.05;
+        let w = 0.35 / 2.0;
+        let refs: Vec<State> = (0..100)
+            .map(|i| {
+                let t = w * ts * i as f64;
+                State::new(t + std::f64::consts::FRAC_PI_2, 2.0 * t.cos(), 2.0 * t.sin(), 0.0)
+            })
+            .collect();
+        let q = State::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0);
+        let p = BrakingParams::default();
+        let r = desired_rate(&q, &Control::zeros(), &refs, &p, &Limits::default(), ts);
+        // Aims at a point ahead of P_k = (2, 0): positive y component.
+        assert!(r[2] > 0.05 && r[1] > 0.0, "{r}");
+        let chase = BrakingParams { intercept_steps: 0, ..p };
+        let c = desired_rate(&q, &Control::zeros(), &refs, &chase, &Limits::default(), ts);
+        assert!(r[2] > c[2], "{r} vs {c}");
+    }
+}
