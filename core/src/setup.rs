@@ -670,7 +670,7 @@ pub const OBQAC_KEYS: Keys = Keys {
         ),
         key(
             "intercept_steps",
-            Some("60"),
+            Some("0"),
             Allowed::int(0, 200),
             Apply::Reload,
             "Braking law: preview steps scanned for the intercept (0: chase P_k)",

@@ -42,7 +42,7 @@ impl Default for BrakingParams {
             gain_pos: 1.5,
             gain_heading: 1.0,
             accel_fraction: 0.7,
-            intercept_steps: 60,
+            intercept_steps: 0,
             intercept_speed_fraction: 0.9,
         }
     }
@@ -82,7 +82,8 @@ fn speed_along(theta: f64, dx: f64, dy: f64, limits: &Limits) -> f64 {
     vx.min(vy)
 }
 
-/// The intercept index `j >= 1`: the first preview point the robot can reach in `j` steps.
+/// The intercept index `j >= 1`: the first preview point the robot can reach in `j` steps, or 1
+/// (the chase) when none is.
 /// `v_world` is the robot's current world-frame velocity.
 fn intercept(
     q: &State,
@@ -108,7 +109,9 @@ fn intercept(
             return j;
         }
     }
-    max_j.max(1)
+    // Out of reach within the preview: chase (aiming at a far point it cannot meet only drags the
+    // robot off the path it is about to join).
+    1
 }
 
 /// The world-frame velocity the braking law wants (before the integrators), as a state rate
@@ -173,19 +176,19 @@ mod tests {
 
     #[test]
     fn far_from_a_curve_the_law_aims_ahead() {
-        // A circle of radius 2 at 0.35 m/s; the robot at its centre, at rest.
+        // A circle of radius 1 at 0.35 m/s; the robot at its centre, at rest.
         let ts = 0.05;
-        let w = 0.35 / 2.0;
+        let w = 0.35;
         let refs: Vec<State> = (0..100)
             .map(|i| {
                 let t = w * ts * i as f64;
-                State::new(t + std::f64::consts::FRAC_PI_2, 2.0 * t.cos(), 2.0 * t.sin(), 0.0)
+                State::new(t + std::f64::consts::FRAC_PI_2, t.cos(), t.sin(), 0.0)
             })
             .collect();
         let q = State::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0);
-        let p = BrakingParams::default();
+        let p = BrakingParams { intercept_steps: 99, ..BrakingParams::default() };
         let r = desired_rate(&q, &Control::zeros(), &refs, &p, &Limits::default(), ts);
-        // Aims at a point ahead of P_k = (2, 0): positive y component.
+        // Aims at a point ahead of P_k = (1, 0): positive y component.
         assert!(r[2] > 0.05 && r[1] > 0.0, "{r}");
         let chase = BrakingParams { intercept_steps: 0, ..p };
         let c = desired_rate(&q, &Control::zeros(), &refs, &chase, &Limits::default(), ts);
