@@ -683,11 +683,17 @@ impl Figure for Tradeoff<'_> {
             .axis_desc_style((FONT, 16))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
-        chart.draw_series(self.points.iter().filter(|p| !p.2).map(|&(xi, reach, _)| {
-            Circle::new((reach, xi), 4, OBQAC_BLUE.filled())
-        }))?;
         chart.draw_series(
-            self.points.iter().filter(|p| p.2).map(|&(xi, reach, _)| Circle::new((reach, xi), 8, LQR_RED.filled())),
+            self.points
+                .iter()
+                .filter(|p| !p.2)
+                .map(|&(xi, reach, _)| Circle::new((reach, xi), 4, OBQAC_BLUE.filled())),
+        )?;
+        chart.draw_series(
+            self.points
+                .iter()
+                .filter(|p| p.2)
+                .map(|&(xi, reach, _)| Circle::new((reach, xi), 8, LQR_RED.filled())),
         )?;
         Ok(())
     }

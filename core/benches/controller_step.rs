@@ -1,4 +1,5 @@
-//! Cost of one OBQAC step (closed form and Clarabel) on realistic inputs (the paper's simulated
+//! Cost of one OBQAC step (closed form, Clarabel, and the braking-aware law with and without the
+//! intercept scan) on realistic inputs (the paper's simulated
 //! experiment with 100 Monte Carlo trials is `cargo bench -p obqac --bench trials`).
 //!
 //! The step inputs are recorded from a closed-loop paper-sim run started 3 m from the lemniscate,
@@ -9,7 +10,8 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use obqac_core::config::ConfigFile;
 use obqac_core::control::obqac::SolverChoice;
-use obqac_core::control::{Controller, Obqac, ObqacGains, StepInput};
+use obqac_core::control::obqac_braking::BrakingParams;
+use obqac_core::control::{Controller, Obqac, ObqacGains, ObqacLaw, StepInput};
 use obqac_core::model::{self, Control, State};
 use obqac_core::sim::{Experiment, Scenario};
 use obqac_core::time::FrozenClock;
@@ -20,8 +22,18 @@ fn paper_sim() -> Experiment {
 }
 
 fn controller(exp: &Experiment, solver: SolverChoice) -> Obqac {
+    with_gains(exp, ObqacGains { solver, ..ObqacGains::default() })
+}
+
+fn with_gains(exp: &Experiment, gains: ObqacGains) -> Obqac {
     let setup = exp.run_setup();
-    Obqac::new(ObqacGains { solver, ..ObqacGains::default() }, setup.limits, setup.ts).expect("default gains")
+    Obqac::new(gains, setup.limits, setup.ts).expect("default gains")
+}
+
+/// The braking law with the default parameters and with a 60-step intercept scan.
+fn braking(exp: &Experiment, intercept_steps: usize) -> Obqac {
+    let braking = BrakingParams { intercept_steps, ..BrakingParams::default() };
+    with_gains(exp, ObqacGains { law: ObqacLaw::Braking, braking, ..ObqacGains::default() })
 }
 
 /// `(k, q_k, u_{k-1})` along one closed-loop run.
@@ -53,8 +65,14 @@ fn bench_step(c: &mut Criterion) {
     let exp = paper_sim();
     let inputs = recorded_inputs(&exp);
     let mut group = c.benchmark_group("obqac_step");
-    for (name, solver) in [("closed_form", SolverChoice::Clamp), ("clarabel", SolverChoice::Clarabel)] {
-        let mut ctrl = controller(&exp, solver);
+    let controllers = [
+        ("closed_form", controller(&exp, SolverChoice::Clamp)),
+        ("clarabel", controller(&exp, SolverChoice::Clarabel)),
+        ("braking", braking(&exp, 0)),
+        ("braking_intercept_60", braking(&exp, 60)),
+    ];
+    for (name, mut ctrl) in controllers {
+        let preview = ctrl.preview();
         let mut i = 0;
         group.bench_function(name, |b| {
             b.iter(|| {
@@ -62,7 +80,7 @@ fn bench_step(c: &mut Criterion) {
                 i = (i + 1) % inputs.len();
                 let input = StepInput {
                     q,
-                    reference: exp.reference.window(k, 1),
+                    reference: exp.reference.window(k, preview),
                     u_prev,
                     clock: &FrozenClock,
                     deadline: None,

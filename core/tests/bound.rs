@@ -31,15 +31,22 @@ fn the_bound_is_below_every_controller_and_feasible() {
 
     let setup = exp.run_setup();
     let warm: Vec<Control> = runs[0].log.iter().map(|r| Control::from(r.u)).collect();
-    let b = bound::solve(setup.reference, runs[0].start, setup.limits, setup.ts, &warm, &BoundParams::default())
-        .unwrap();
+    let b =
+        bound::solve(setup.reference, runs[0].start, setup.limits, setup.ts, &warm, &BoundParams::default())
+            .unwrap();
     println!(
         "bound Xi {:.6} ({:?}, {} SQP iterations); authors {:.6}, braking {:.6}, nmpc-20 {:.6}",
         b.metrics.xi, b.status, b.sqp_iterations, runs[0].metrics.xi, runs[1].metrics.xi, runs[2].metrics.xi
     );
     assert!(b.sqp_iterations >= 1, "the SQP accepted no iterate: {:?}", b.status);
     for r in &runs {
-        assert!(b.metrics.xi <= r.metrics.xi, "bound {} above {} {}", b.metrics.xi, r.controller, r.metrics.xi);
+        assert!(
+            b.metrics.xi <= r.metrics.xi,
+            "bound {} above {} {}",
+            b.metrics.xi,
+            r.controller,
+            r.metrics.xi
+        );
     }
     assert!(b.metrics.xi < runs[0].metrics.xi, "no improvement over the warm start");
 

@@ -207,7 +207,10 @@ pub fn bound_from_runs(
 }
 
 fn table(exp: &Experiment, trials: &[BoundTrial]) -> String {
-    let mut out = format!("scenario {}: the whole-run optimal control bound (eq. 1, limits, u_-1 = 0)\n\n", exp.scenario);
+    let mut out = format!(
+        "scenario {}: the whole-run optimal control bound (eq. 1, limits, u_-1 = 0)\n\n",
+        exp.scenario
+    );
     out += &format!(
         "{:<6} {:>10} {:>9} {:>11} {:>14} {:>5} {:>8}  {}\n",
         "trial", "Xi", "Pi", "reach step", "status", "SQP", "time [s]", "Xi / bound (warm start *)"
@@ -237,15 +240,29 @@ fn table(exp: &Experiment, trials: &[BoundTrial]) -> String {
     out
 }
 
-fn plot(dir: &std::path::Path, exp: &Experiment, b: &Bound, t: &BoundTrial, warm: &RunResult) -> Result<(), CliError> {
+fn plot(
+    dir: &std::path::Path,
+    exp: &Experiment,
+    b: &Bound,
+    t: &BoundTrial,
+    warm: &RunResult,
+) -> Result<(), CliError> {
     use crate::plots::{plot_compare, plot_run};
-    let fail = |e: crate::plots::PlotError| CliError::Runtime(anyhow::anyhow!("writing figures into {}: {e}", dir.display()));
+    let fail = |e: crate::plots::PlotError| {
+        CliError::Runtime(anyhow::anyhow!("writing figures into {}: {e}", dir.display()))
+    };
     let setup = exp.run_setup();
-    let bound_run = RunResult { controller: "bound".into(), start: warm.start, log: b.log.clone(), metrics: b.metrics.clone() };
+    let bound_run = RunResult {
+        controller: "bound".into(),
+        start: warm.start,
+        log: b.log.clone(),
+        metrics: b.metrics.clone(),
+    };
     let mut files = Vec::new();
     for (name, run) in [("bound", &bound_run), (t.warm_start.as_str(), warm)] {
         let sub = dir.join(name);
-        std::fs::create_dir_all(&sub).map_err(|e| CliError::Runtime(anyhow::anyhow!("creating {}: {e}", sub.display())))?;
+        std::fs::create_dir_all(&sub)
+            .map_err(|e| CliError::Runtime(anyhow::anyhow!("creating {}: {e}", sub.display())))?;
         files.extend(plot_run(&sub, run, setup.reference, &setup.limits, setup.ts).map_err(fail)?);
     }
     let runs = [("bound".to_string(), &bound_run), (t.warm_start.clone(), warm)];

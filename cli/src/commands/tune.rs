@@ -197,7 +197,8 @@ fn moved(p: &BrakingParams, i: usize, f: f64, up: bool) -> Option<BrakingParams>
         2 => q.accel_fraction = scale(p.accel_fraction, 1.0),
         3 => {
             let step = ((f - 1.0) * 16.0).round().max(1.0) as usize;
-            q.intercept_steps = if up { (p.intercept_steps + step).min(200) } else { p.intercept_steps.saturating_sub(step) };
+            q.intercept_steps =
+                if up { (p.intercept_steps + step).min(200) } else { p.intercept_steps.saturating_sub(step) };
         }
         _ => q.intercept_speed_fraction = scale(p.intercept_speed_fraction, 1.0),
     }
@@ -243,7 +244,8 @@ fn evaluate(exp: &Experiment, gains: &ObqacGains, p: &BrakingParams, args: &Tune
     let n = runs.len() as f64;
     let xi = runs.iter().map(|m| m.xi).sum::<f64>() / n;
     let pi = runs.iter().map(|m| m.pi).sum::<f64>() / n;
-    let mut reach: Vec<f64> = runs.iter().map(|m| m.reach_step.map_or(m.k as f64 + 1.0, |s| s as f64)).collect();
+    let mut reach: Vec<f64> =
+        runs.iter().map(|m| m.reach_step.map_or(m.k as f64 + 1.0, |s| s as f64)).collect();
     reach.sort_by(f64::total_cmp);
     let reach_median = reach[reach.len() / 2];
     let violations: u64 = runs.iter().map(|m| m.constraint_violations).sum();
@@ -295,7 +297,13 @@ fn report(exp: &Experiment, args: &TuneArgs, all: &[Candidate], best: usize) -> 
         "", "Xi", "Pi", "reach", "reached", "viol.", "p_pos", "p_head", "a_frac", "steps", "v_frac"
     );
     for (i, c) in all.iter().enumerate().filter(|(i, c)| *i == best || *i == 0 || on_front(c, all)) {
-        let mark = if i == best { "*" } else if i == 0 { "=" } else { "" };
+        let mark = if i == best {
+            "*"
+        } else if i == 0 {
+            "="
+        } else {
+            ""
+        };
         out += &format!(
             "{:<3} {:>10.6} {:>10.6} {:>8.0} {:>8} {:>9} {:>6} {:>6} {:>6} {:>5} {:>6}\n",
             mark,

@@ -126,7 +126,8 @@ impl Problem<'_> {
         let mut j = 0.0;
         for (k, c) in u.iter().enumerate() {
             q = step(&q, c, self.ts);
-            j += crate::model::state_error(&self.reference.at(k + 1), &q).norm_squared() + self.rho * c.norm_squared();
+            j += crate::model::state_error(&self.reference.at(k + 1), &q).norm_squared()
+                + self.rho * c.norm_squared();
         }
         j
     }
