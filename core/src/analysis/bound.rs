@@ -189,13 +189,13 @@ pub fn solve(
     let (mut status, mut sqp_iterations, mut qp_iterations) = (BoundStatus::IterationLimit, 0, 0);
     for _ in 0..params.max_iterations {
         pb.roll_out(&plan, &mut poses);
-        for i in 0..k {
-            theta_bar[i] = poses[i][THETA];
+        for (i, (th_bar, r_out)) in theta_bar.iter_mut().zip(refs.iter_mut()).enumerate() {
+            *th_bar = poses[i][THETA];
             // The reference heading nearest the iterate's, so the QP's error is the wrapped one.
             let mut r = reference.at(i + 1) - shift;
             let th = poses[i + 1][THETA];
             r[THETA] = th + wrap_angle(r[THETA] - th);
-            refs[i] = r;
+            *r_out = r;
         }
         if !qp.set_reference(&refs) {
             status = BoundStatus::QpFailed;
@@ -225,8 +225,8 @@ pub fn solve(
         let mut accepted = None;
         let mut alpha = 1.0;
         for _ in 0..10 {
-            for i in 0..k {
-                candidate[i] = plan[i] + (trial[i] - plan[i]) * alpha;
+            for ((c, p), t) in candidate.iter_mut().zip(&plan).zip(&trial) {
+                *c = p + (t - p) * alpha;
             }
             pb.project(&mut candidate);
             let c = pb.cost(&candidate);
