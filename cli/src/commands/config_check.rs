@@ -39,7 +39,7 @@ pub struct ConfigCheckArgs {
 
 /// Every section's key declarations, in [`SECTIONS`] order: what `obqac config keys` prints and
 /// what the documented example is held to.
-pub const DECLARATIONS: [&Keys; 16] = [
+pub const DECLARATIONS: [&Keys; 17] = [
     &obqac_ipc::config::IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,

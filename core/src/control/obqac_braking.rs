@@ -95,8 +95,8 @@ fn intercept(
 ) -> usize {
     let last = reference.len() - 1;
     let max_j = p.intercept_steps.min(last);
-    for j in 1..=max_j {
-        let (dx, dy) = (reference[j][1] - q[1], reference[j][2] - q[2]);
+    for (j, r) in reference.iter().enumerate().take(max_j + 1).skip(1) {
+        let (dx, dy) = (r[1] - q[1], r[2] - q[2]);
         let d = dx.hypot(dy);
         if d < 1e-9 {
             return j;
