@@ -40,8 +40,9 @@ fn ensure_built(bins: &Path) {
     if missing {
         let profile = if bins.ends_with("release") { vec!["--release"] } else { vec![] };
         let status = Command::new(env!("CARGO"))
-            .args(["build", "--quiet", "--bin", "obqac-gps", "--bin", "obqac-imu", "--bin", "obqac-bridge"])
-            .args(["--bin", "obqac-controller", "--bin", "obqac-live"])
+            // From a member's directory `--bin` sees only that package: name them all.
+            .args(["build", "--quiet", "-p", "obqac-sensors", "-p", "obqac-unitree", "-p", "obqac-daemon"])
+            .args(["-p", "obqac-live", "--bins"])
             .args(profile)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .status()
