@@ -190,6 +190,10 @@ fn mcap_err(path: &Path) -> impl FnOnce(mcap::McapError) -> RecorderError + '_ {
     move |e| match e {
         // keep the OS error (a full disk, a read-only directory) so that it can be reported
         mcap::McapError::Io(source) => RecorderError::Io { path: path.to_path_buf(), source },
+        // records written straight to the file go through binrw, which wraps the OS error
+        mcap::McapError::Parse(binrw::Error::Io(source)) => {
+            RecorderError::Io { path: path.to_path_buf(), source }
+        }
         e => RecorderError::Mcap { path: path.to_path_buf(), reason: e.to_string() },
     }
 }
@@ -558,6 +562,16 @@ pub const RECORDER_KEYS: Keys = Keys {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_os_error_inside_an_mcap_error_keeps_its_number() {
+        let efbig = || std::io::Error::from_raw_os_error(libc::EFBIG);
+        let path = Path::new("/x.mcap");
+        for e in [mcap::McapError::Io(efbig()), mcap::McapError::Parse(binrw::Error::Io(efbig()))] {
+            assert_eq!(mcap_err(path)(e).os_error(), Some(libc::EFBIG));
+        }
+        assert_eq!(mcap_err(path)(mcap::McapError::TooManyChannels).os_error(), None);
+    }
 
     fn tmp(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("obqac_rec_{name}_{}", std::process::id()));
