@@ -16,7 +16,7 @@ use super::output::emit;
 use super::{CliError, load_config};
 use obqac_core::analysis::bound::{self, Bound, BoundParams, BoundStatus};
 use obqac_core::analysis::metrics::Metrics;
-use obqac_core::control::{ControllerSpec, ObqacLaw};
+use obqac_core::control::ControllerSpec;
 use obqac_core::model::Control;
 use obqac_core::sim::run::{RunResult, Start, run_trial};
 use obqac_core::sim::{Experiment, Scenario};
@@ -129,21 +129,7 @@ pub fn specs(exp: &Experiment, tokens: &[ControllerToken]) -> anyhow::Result<Vec
         anyhow::bail!("--warm-start is empty");
     }
     let setup = exp.run_setup();
-    tokens
-        .iter()
-        .map(|t| {
-            let mut spec =
-                exp.spec(Some(t.kind), t.horizon).with_context(|| format!("controller `{}`", t.label))?;
-            if let ControllerSpec::Lqr(c) = &mut spec {
-                c.saturate |= t.saturate;
-            }
-            if let (ControllerSpec::Obqac(g), true) = (&mut spec, t.braking) {
-                g.law = ObqacLaw::Braking;
-            }
-            spec.build(setup.limits, setup.ts).with_context(|| format!("controller `{}`", t.label))?;
-            Ok((t.label.clone(), spec))
-        })
-        .collect()
+    tokens.iter().map(|t| Ok((t.label.clone(), t.spec(exp, &setup)?))).collect()
 }
 
 /// The bound of trial `i`, warm-started from the best of `specs` on that start.

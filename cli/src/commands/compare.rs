@@ -74,6 +74,28 @@ pub struct ControllerToken {
     pub braking: bool,
 }
 
+impl ControllerToken {
+    /// The controller this entry names, from the experiment's configuration, with the entry's
+    /// overrides applied; built once to check it (errors name the entry).
+    pub fn spec(
+        &self,
+        exp: &Experiment,
+        setup: &obqac_core::sim::run::RunSetup<'_>,
+    ) -> anyhow::Result<ControllerSpec> {
+        let mut spec = exp
+            .spec(Some(self.kind), self.horizon)
+            .with_context(|| format!("controller `{}`", self.label))?;
+        if let ControllerSpec::Lqr(c) = &mut spec {
+            c.saturate |= self.saturate;
+        }
+        if let (ControllerSpec::Obqac(g), true) = (&mut spec, self.braking) {
+            g.law = obqac_core::control::ObqacLaw::Braking;
+        }
+        spec.build(setup.limits, setup.ts).with_context(|| format!("controller `{}`", self.label))?;
+        Ok(spec)
+    }
+}
+
 impl FromStr for ControllerToken {
     type Err = String;
 
@@ -212,21 +234,7 @@ fn specs(args: &CompareArgs, exp: &Experiment) -> anyhow::Result<Vec<ControllerS
         bail!("--controllers is empty");
     }
     let setup = exp.run_setup();
-    args.controllers
-        .iter()
-        .map(|t| {
-            let mut spec =
-                exp.spec(Some(t.kind), t.horizon).with_context(|| format!("controller `{}`", t.label))?;
-            if let ControllerSpec::Lqr(c) = &mut spec {
-                c.saturate |= t.saturate;
-            }
-            if let (ControllerSpec::Obqac(g), true) = (&mut spec, t.braking) {
-                g.law = obqac_core::control::ObqacLaw::Braking;
-            }
-            spec.build(setup.limits, setup.ts).with_context(|| format!("controller `{}`", t.label))?;
-            Ok(spec)
-        })
-        .collect()
+    args.controllers.iter().map(|t| t.spec(exp, &setup)).collect()
 }
 
 fn thread_pool(jobs: Option<u64>) -> anyhow::Result<rayon::ThreadPool> {
