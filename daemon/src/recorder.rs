@@ -86,8 +86,26 @@ impl RecorderError {
     /// The OS error number behind the error, when there is one (full disk, read-only directory).
     pub fn os_error(&self) -> Option<i32> {
         match self {
-            Self::Io { source, .. } => source.raw_os_error(),
+            Self::Io { source, .. } => raw_os_error(source),
             Self::Mcap { .. } | Self::Json { .. } => None,
+        }
+    }
+}
+
+/// The OS error number of an I/O error, also when a writer layer wrapped the OS error in an error
+/// of its own (mcap writes message headers through binrw and wraps binrw's error in an I/O error).
+fn raw_os_error(e: &std::io::Error) -> Option<i32> {
+    let mut e: &(dyn std::error::Error + 'static) = e;
+    loop {
+        if let Some(io) = e.downcast_ref::<std::io::Error>() {
+            if let Some(n) = io.raw_os_error() {
+                return Some(n);
+            }
+            e = io.get_ref()?;
+        } else if let Some(binrw::Error::Io(io)) = e.downcast_ref::<binrw::Error>() {
+            e = io;
+        } else {
+            e = e.source()?;
         }
     }
 }
@@ -567,7 +585,13 @@ mod tests {
     fn an_os_error_inside_an_mcap_error_keeps_its_number() {
         let efbig = || std::io::Error::from_raw_os_error(libc::EFBIG);
         let path = Path::new("/x.mcap");
-        for e in [mcap::McapError::Io(efbig()), mcap::McapError::Parse(binrw::Error::Io(efbig()))] {
+        // as mcap's writer wraps a failed message header write
+        let wrapped = || std::io::Error::other(binrw::Error::Io(efbig()));
+        for e in [
+            mcap::McapError::Io(efbig()),
+            mcap::McapError::Parse(binrw::Error::Io(efbig())),
+            mcap::McapError::Io(wrapped()),
+        ] {
             assert_eq!(mcap_err(path)(e).os_error(), Some(libc::EFBIG));
         }
         assert_eq!(mcap_err(path)(mcap::McapError::TooManyChannels).os_error(), None);
