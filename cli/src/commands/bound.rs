@@ -149,47 +149,59 @@ fn bound_trial(
             (label.clone(), run_trial(&make, &setup, &exp.sim, start, seed, i))
         })
         .collect();
-    let (b, solve_s) = bound_from_runs(exp, &runs, params)?;
-    let best = runs
-        .iter()
-        .min_by(|a, b| a.1.metrics.xi.total_cmp(&b.1.metrics.xi))
-        .expect("at least one controller");
-    let controllers = runs
-        .iter()
-        .map(|(l, r)| ControllerXi { label: l.clone(), xi: r.metrics.xi, ratio: r.metrics.xi / b.metrics.xi })
+    let best = warm_start_run(runs.iter().map(|(l, r)| (l.as_str(), r))).context("no controller run")?;
+    let xis = runs.iter().map(|(l, r)| (l.as_str(), r.metrics.xi));
+    let (trial, b) = bound_of_start(exp, i, best, xis, params)?;
+    let warm = best.1.clone();
+    Ok((trial, b, warm))
+}
+
+/// The run that warm-starts the bound: the lowest `Xi` among the runs without a constraint
+/// violation (an infeasible run, projected onto the limits, may be far worse than it looks), or
+/// the lowest overall when every run violates; `None` without runs.
+pub fn warm_start_run<'a>(
+    runs: impl IntoIterator<Item = (&'a str, &'a RunResult)>,
+) -> Option<(&'a str, &'a RunResult)> {
+    let key = |r: &RunResult| (r.metrics.constraint_violations > 0, r.metrics.xi);
+    runs.into_iter().min_by(|a, b| {
+        let (ka, kb) = (key(a.1), key(b.1));
+        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+    })
+}
+
+/// The bound of start `trial`, warm-started from `warm` (label, run; see [`warm_start_run`]),
+/// with every controller's `Xi` on that start (`xis`) set against it. The one place where
+/// `obqac bound` and `obqac compare --bound` solve a bound.
+pub fn bound_of_start<'a>(
+    exp: &Experiment,
+    trial: usize,
+    warm: (&str, &RunResult),
+    xis: impl IntoIterator<Item = (&'a str, f64)>,
+    params: &BoundParams,
+) -> anyhow::Result<(BoundTrial, Bound)> {
+    let setup = exp.run_setup();
+    let (label, run) = warm;
+    let commands: Vec<Control> = run.log.iter().map(|r| Control::from(r.u)).collect();
+    let t0 = Instant::now();
+    let b = bound::solve(setup.reference, run.start, setup.limits, setup.ts, &commands, params)
+        .with_context(|| format!("the bound of start {trial}"))?;
+    let solve_s = t0.elapsed().as_secs_f64();
+    let controllers = xis
+        .into_iter()
+        .map(|(l, xi)| ControllerXi { label: l.to_string(), xi, ratio: xi / b.metrics.xi })
         .collect();
-    let trial = BoundTrial {
-        trial: i,
-        start: runs[0].1.start.into(),
+    let record = BoundTrial {
+        trial,
+        start: run.start.into(),
         bound: b.metrics.clone(),
         status: b.status,
         sqp_iterations: b.sqp_iterations,
         qp_iterations: b.qp_iterations,
         solve_s,
-        warm_start: best.0.clone(),
+        warm_start: label.to_string(),
         controllers,
     };
-    let warm = best.1.clone();
-    Ok((trial, b, warm))
-}
-
-/// The bound of one start from the controllers' runs on it (the best by `Xi` warm-starts the
-/// solver); returns it and its solve time.
-pub fn bound_from_runs(
-    exp: &Experiment,
-    runs: &[(String, RunResult)],
-    params: &BoundParams,
-) -> anyhow::Result<(Bound, f64)> {
-    let setup = exp.run_setup();
-    let best = runs
-        .iter()
-        .map(|(_, r)| r)
-        .min_by(|a, b| a.metrics.xi.total_cmp(&b.metrics.xi))
-        .context("no controller run to warm-start the bound")?;
-    let warm: Vec<Control> = best.log.iter().map(|r| Control::from(r.u)).collect();
-    let t0 = Instant::now();
-    let b = bound::solve(setup.reference, best.start, setup.limits, setup.ts, &warm, params)?;
-    Ok((b, t0.elapsed().as_secs_f64()))
+    Ok((record, b))
 }
 
 fn table(exp: &Experiment, trials: &[BoundTrial]) -> String {

@@ -11,10 +11,12 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use super::bound::{BoundTrial, bound_of_start, warm_start_run};
 use super::load_config;
 use super::output::emit;
 use crate::plots::plot_compare;
 use crate::trials::run_trials;
+use obqac_core::analysis::bound::BoundParams;
 use obqac_core::analysis::metrics::{Metrics, Timing, percentile_sorted};
 use obqac_core::analysis::summary::{Stat, Summary};
 use obqac_core::control::{ControllerSpec, Limits, Violations};
@@ -57,6 +59,10 @@ pub struct CompareArgs {
     /// Worker threads (default: one per core). `--jobs 1` gives the cleanest compute timings.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
     pub jobs: Option<u64>,
+    /// Also solve every start's whole-run bound (as `obqac bound`, warm-started from the best
+    /// controller on that start): a `bound` row and an `Xi / bound` column. Slow: seconds per start.
+    #[arg(long)]
+    pub bound: bool,
 }
 
 /// One entry of `--controllers`.
@@ -150,6 +156,29 @@ pub struct ControllerResult {
     pub wall_s: f64,
     /// Every trial's metrics, in trial order.
     pub metrics: Vec<Metrics>,
+    /// With `--bound`: each trial's `Xi` over that start's bound, and their statistics.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub xi_over_bound: Option<XiOverBound>,
+}
+
+/// A controller's distance from the bound, start by start (`obqac compare --bound`).
+#[derive(Debug, Serialize)]
+pub struct XiOverBound {
+    /// `Xi / bound` per trial, in trial order.
+    pub trials: Vec<f64>,
+    /// Their mean, median, max, ...
+    pub summary: Option<Stat>,
+}
+
+/// The `bound` row of `obqac compare --bound`.
+#[derive(Debug, Serialize)]
+pub struct CompareBound {
+    /// The bound's metrics over the starts (its `Xi` is the bound).
+    pub summary: Summary,
+    /// Wall time of all the bounds, s.
+    pub wall_s: f64,
+    /// Every start's bound, as `obqac bound --json` prints it.
+    pub trials: Vec<BoundTrial>,
 }
 
 /// The JSON document of `obqac compare --json`.
@@ -167,6 +196,9 @@ pub struct CompareJson<'a> {
     pub ts: f64,
     /// One entry per controller.
     pub controllers: &'a [ControllerResult],
+    /// With `--bound`: the bound row.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bound: Option<&'a CompareBound>,
 }
 
 /// Runs `obqac compare`.
@@ -182,23 +214,87 @@ pub fn run(args: &CompareArgs) -> Result<(), super::CliError> {
 /// Runs every controller on the same starts and prints the outcome.
 fn compare(args: &CompareArgs, exp: &Experiment, specs: &[ControllerSpec]) -> anyhow::Result<()> {
     let pool = thread_pool(args.jobs)?;
-    let bar = progress(args.trials as usize * specs.len());
+    let bar = progress(args.trials as usize * (specs.len() + usize::from(args.bound)));
     let mut results = Vec::with_capacity(specs.len());
     // Trial 0 of every controller, kept for the figures.
     let mut first_runs = Vec::new();
+    // With --bound: per trial, the run that warm-starts its bound.
+    let mut warm: Vec<Option<(String, RunResult)>> = Vec::new();
     for (token, spec) in args.controllers.iter().zip(specs) {
         bar.set_message(token.label.clone());
         let (mut trials, wall) = pool.install(|| run_controller(exp, spec, args, &bar));
         results.push(summarise(&token.label, &trials, wall));
+        if args.bound {
+            keep_warm_starts(&mut warm, &token.label, &trials);
+        }
         if args.plot.is_some() {
             first_runs.push((token.label.clone(), trials.swap_remove(0)));
         }
     }
+    let bound = if args.bound {
+        bar.set_message("bound");
+        let b = pool.install(|| bounds(exp, &warm, &results, &bar))?;
+        set_ratios(&mut results, &b);
+        Some(b)
+    } else {
+        None
+    };
     bar.finish_and_clear();
     if let Some(dir) = &args.plot {
         plot(dir, exp, &first_runs, &results)?;
     }
-    print(args, exp, &results)
+    print(args, exp, &results, bound.as_ref())
+}
+
+/// Keeps, per trial, the better of the run kept so far and this controller's run, as
+/// [`warm_start_run`] ranks them.
+fn keep_warm_starts(warm: &mut Vec<Option<(String, RunResult)>>, label: &str, trials: &[RunResult]) {
+    warm.resize_with(trials.len(), || None);
+    for (kept, run) in warm.iter_mut().zip(trials) {
+        let better = match kept {
+            None => true,
+            Some((l, r)) => {
+                warm_start_run([(l.as_str(), &*r), (label, run)]).is_some_and(|(b, _)| b == label)
+            }
+        };
+        if better {
+            *kept = Some((label.to_string(), run.clone()));
+        }
+    }
+}
+
+/// Every start's bound, in parallel over the starts, from the runs [`keep_warm_starts`] kept.
+fn bounds(
+    exp: &Experiment,
+    warm: &[Option<(String, RunResult)>],
+    results: &[ControllerResult],
+    bar: &ProgressBar,
+) -> anyhow::Result<CompareBound> {
+    use rayon::prelude::*;
+    let t0 = Instant::now();
+    let params = BoundParams::default();
+    let trials: Vec<BoundTrial> = warm
+        .par_iter()
+        .enumerate()
+        .map(|(i, w)| {
+            let (label, run) = w.as_ref().context("no controller run to warm-start the bound")?;
+            let xis = results.iter().map(|r| (r.label.as_str(), r.metrics[i].xi));
+            let (record, _) = bound_of_start(exp, i, (label, run), xis, &params)?;
+            bar.inc(1);
+            Ok(record)
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let summary = Summary::of(trials.iter().map(|t| &t.bound));
+    Ok(CompareBound { summary, wall_s: t0.elapsed().as_secs_f64(), trials })
+}
+
+/// Every controller's `Xi / bound`, trial by trial, and their statistics.
+fn set_ratios(results: &mut [ControllerResult], bound: &CompareBound) {
+    for r in results {
+        let trials: Vec<f64> = r.metrics.iter().zip(&bound.trials).map(|(m, b)| m.xi / b.bound.xi).collect();
+        let summary = Stat::of(trials.iter().copied());
+        r.xi_over_bound = Some(XiOverBound { trials, summary });
+    }
 }
 
 /// The comparison figures: metrics over k and the OBQAC/LQR profiles of trial 0, and the Pareto
@@ -302,10 +398,16 @@ fn summarise(label: &str, trials: &[RunResult], wall_s: f64) -> ControllerResult
         fallbacks: metrics.iter().map(|m| m.fallbacks).sum(),
         wall_s,
         metrics,
+        xi_over_bound: None,
     }
 }
 
-fn print(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult]) -> anyhow::Result<()> {
+fn print(
+    args: &CompareArgs,
+    exp: &Experiment,
+    results: &[ControllerResult],
+    bound: Option<&CompareBound>,
+) -> anyhow::Result<()> {
     let text = if args.json {
         let doc = CompareJson {
             scenario: &exp.scenario,
@@ -314,10 +416,11 @@ fn print(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult]) -> 
             limits: exp.run_setup().limits,
             ts: exp.ts(),
             controllers: results,
+            bound,
         };
         serde_json::to_string_pretty(&doc)? + "\n"
     } else {
-        report(args, exp, results, if args.markdown { Style::Markdown } else { Style::Plain })
+        report(args, exp, results, bound, if args.markdown { Style::Markdown } else { Style::Plain })
     };
     emit(&text).context("writing to standard output")
 }
@@ -330,7 +433,13 @@ enum Style {
 }
 
 /// The tables and the compute ratios as text.
-fn report(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult], style: Style) -> String {
+fn report(
+    args: &CompareArgs,
+    exp: &Experiment,
+    results: &[ControllerResult],
+    bound: Option<&CompareBound>,
+    style: Style,
+) -> String {
     let l = exp.run_setup().limits;
     let mut out = format!(
         "scenario {}, {} trials per controller, seed {}, Ts = {} s; mean ± std over trials unless noted\n\n",
@@ -339,7 +448,7 @@ fn report(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult], st
         args.seed,
         exp.ts()
     );
-    let head = [
+    let mut head = vec![
         "controller",
         "Xi",
         "Pi",
@@ -354,8 +463,18 @@ fn report(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult], st
         "step p99 [us]",
         "fallbacks",
     ];
-    let rows: Vec<Vec<String>> = results.iter().map(main_row).collect();
+    let mut rows: Vec<Vec<String>> = results.iter().map(main_row).collect();
+    if let Some(b) = bound {
+        head.push("Xi / bound, mean / median / max");
+        for (row, r) in rows.iter_mut().zip(results) {
+            row.push(r.xi_over_bound.as_ref().and_then(|x| x.summary).map_or("-".into(), ratio_cell));
+        }
+        rows.push(bound_row(&b.summary));
+    }
     out += &render(&head, &rows, style);
+    if let Some(b) = bound {
+        out += &bound_note(b);
+    }
     out += "\n";
     let head = [
         "controller",
@@ -378,25 +497,66 @@ fn report(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult], st
 
 fn main_row(r: &ControllerResult) -> Vec<String> {
     let s = &r.summary;
+    let mut row = tracking_cells(&r.label, s);
+    row.insert(3, s.psi.map_or("-".into(), |st| format!("{:.2e}", st.mean)));
+    row.extend([micros(r.step_time_ns.p50), micros(r.step_time_ns.p99), r.fallbacks.to_string()]);
+    row
+}
+
+/// The cells of the main table a run's metrics give (no compute figures): label, Xi, Pi, the
+/// errors, reached, reach step, violations.
+fn tracking_cells(label: &str, s: &Summary) -> Vec<String> {
     let pm =
         |st: &Option<Stat>, p: usize| st.map_or("-".into(), |st| format!("{:.p$} ± {:.p$}", st.mean, st.std));
     let reach =
         s.reach_step.map_or("-".into(), |st| format!("{:.0} [{:.0}, {:.0}]", st.median, st.p5, st.p95));
     vec![
-        r.label.clone(),
+        label.to_string(),
         pm(&s.xi, 5),
         pm(&s.pi, 5),
-        s.psi.map_or("-".into(), |st| format!("{:.2e}", st.mean)),
         pm(&s.rms_pos_err_m, 3),
         pm(&s.max_pos_err_after_reach_m, 3),
         pm(&s.final_pos_err_m, 3),
         format!("{}/{}", s.reached, s.trials),
         reach,
         s.constraint_violations.map_or("-".into(), |st| format!("{:.1}", st.mean)),
-        micros(r.step_time_ns.p50),
-        micros(r.step_time_ns.p99),
-        r.fallbacks.to_string(),
     ]
+}
+
+/// The bound's row: computed offline, so no compute figures.
+fn bound_row(s: &Summary) -> Vec<String> {
+    let mut row = tracking_cells("bound", s);
+    row.insert(3, "-".into());
+    row.extend(["-", "-", "-", "1"].map(String::from));
+    row
+}
+
+fn ratio_cell(st: Stat) -> String {
+    format!("{:.3} / {:.3} / {:.3}", st.mean, st.median, st.max)
+}
+
+/// How the bounds' SQP ended and what they cost.
+fn bound_note(b: &CompareBound) -> String {
+    let mut statuses: Vec<(String, usize)> = Vec::new();
+    for t in &b.trials {
+        let name = serde_json::to_value(t.status).ok().and_then(|v| v.as_str().map(String::from));
+        let name = name.unwrap_or_default();
+        match statuses.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, c)) => *c += 1,
+            None => statuses.push((name, 1)),
+        }
+    }
+    let list: Vec<String> = statuses.iter().map(|(n, c)| format!("{c} {n}")).collect();
+    let solve = Stat::of(b.trials.iter().map(|t| t.solve_s));
+    format!(
+        "\nbound: the whole-run optimum of each start (eq. 1, the limits, u_-1 = 0; ideal plant), \
+         warm-started from the best controller without violations; SQP {}; solve time per start \
+         median {:.1} s, max {:.1} s; {:.1} s wall in all\n",
+        list.join(", "),
+        solve.map_or(f64::NAN, |s| s.median),
+        solve.map_or(f64::NAN, |s| s.max),
+        b.wall_s
+    )
 }
 
 fn limits_row(r: &ControllerResult) -> Vec<String> {
@@ -508,6 +668,7 @@ mod tests {
             markdown: true,
             plot: None,
             jobs: Some(1),
+            bound: false,
         };
         let exp = experiment(&args).unwrap();
         let specs = specs(&args, &exp).unwrap();
@@ -528,11 +689,11 @@ mod tests {
         assert_eq!(results[0].metrics.len(), 2);
         assert_eq!(results[2].controller, "lqr-sat");
         assert_eq!(results[2].violations, Violations::default());
-        let md = report(&args, &exp, &results, Style::Markdown);
+        let md = report(&args, &exp, &results, None, Style::Markdown);
         assert!(md.contains("| controller | Xi |") && md.contains("| nmpc-2 |"), "{md}");
         assert!(md.contains("| max \\|u\\| (w, vx, vy, vz) |"), "{md}");
         assert!(md.contains("compute time relative to obqac"));
-        let plain = report(&args, &exp, &results, Style::Plain);
+        let plain = report(&args, &exp, &results, None, Style::Plain);
         assert!(plain.lines().any(|l| l.starts_with("lqr-sat-3")), "{plain}");
     }
 }
