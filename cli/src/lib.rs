@@ -7,4 +7,5 @@ pub mod args;
 pub mod commands;
 pub mod plots;
 pub mod stack;
+pub mod train;
 pub mod trials;

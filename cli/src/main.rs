@@ -32,6 +32,9 @@ enum Command {
     Report(cli::report::ReportArgs),
     /// Re-run a controller on a recording (bit-identical with the recorded controller).
     Replay(cli::replay::ReplayArgs),
+    /// Train a controller (the paper's RL baseline).
+    #[command(subcommand)]
+    Train(cli::train::TrainCommand),
     /// Configuration file tools.
     #[command(subcommand)]
     Config(ConfigCommand),
@@ -56,6 +59,7 @@ fn main() -> ExitCode {
         Command::Ctl(a) => cli::ctl::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::Replay(a) => cli::replay::run(a),
+        Command::Train(c) => cli::train::run(c),
         Command::Config(ConfigCommand::Check(a)) => cli::config_check::run(a),
         Command::Config(ConfigCommand::Keys(a)) => cli::config_keys::run(a),
     };

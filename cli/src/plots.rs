@@ -653,3 +653,70 @@ pub fn plot_compare(
     }
     Ok(files)
 }
+
+/// The learning curve of `obqac train rl` (`learning_curve.png`/`.svg`): episode return and success
+/// rate (moving averages over 100 episodes, and the greedy evaluations), and the critic's loss.
+pub fn plot_learning_curve(
+    dir: &Path,
+    curve: &[crate::train::EpisodeRecord],
+) -> Result<Vec<PathBuf>, PlotError> {
+    if curve.is_empty() {
+        return Err(PlotError::Empty("no episodes"));
+    }
+    let avg = |f: &dyn Fn(&crate::train::EpisodeRecord) -> f64| -> Vec<(f64, f64)> {
+        let mut sum = 0.0;
+        let mut out = Vec::with_capacity(curve.len());
+        for (i, r) in curve.iter().enumerate() {
+            sum += f(r);
+            if i >= 100 {
+                sum -= f(&curve[i - 100]);
+            }
+            out.push((r.episode as f64, sum / (i + 1).min(100) as f64));
+        }
+        out
+    };
+    let evals = |idx: usize| -> Vec<(f64, f64)> {
+        curve.iter().filter_map(|r| r.eval.map(|e| (r.episode as f64, if idx == 0 { e.0 } else { e.1 }))).collect()
+    };
+    let line = |label: &str, color: RGBColor, points: Vec<(f64, f64)>| Line { label: label.into(), color, points };
+    let panel = |title: &str, y: &str, lines: Vec<Line>, log_y: bool| Panel {
+        title: title.into(),
+        x_desc: "episode".into(),
+        y_desc: y.into(),
+        lines,
+        limit: None,
+        log_y,
+    };
+    let loss: Vec<(f64, f64)> = curve
+        .iter()
+        .filter(|r| r.critic_loss.is_finite() && r.critic_loss > 0.0)
+        .map(|r| (r.episode as f64, r.critic_loss))
+        .collect();
+    let grid = Grid {
+        title: "RL baseline: DDPG learning curve".into(),
+        size: (1000, 1100),
+        shape: (3, 1),
+        panels: vec![
+            panel(
+                "episode return",
+                "return",
+                vec![
+                    line("training (mean of 100)", PALETTE[0], avg(&|r| r.ret)),
+                    line("greedy evaluation", PALETTE[1], evals(1)),
+                ],
+                false,
+            ),
+            panel(
+                "success rate (ends within 0.05 m)",
+                "rate",
+                vec![
+                    line("training (mean of 100)", PALETTE[0], avg(&|r| f64::from(u8::from(r.success)))),
+                    line("greedy evaluation", PALETTE[1], evals(0)),
+                ],
+                false,
+            ),
+            panel("critic loss (mean per episode)", "loss", vec![line("critic", PALETTE[2], loss)], true),
+        ],
+    };
+    save(dir, "learning_curve", &grid)
+}

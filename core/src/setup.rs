@@ -23,11 +23,13 @@ pub enum ControllerKind {
     Inmpc,
     /// LTV LQR.
     Lqr,
+    /// The paper's RL baseline (a trained DDPG actor).
+    Rl,
 }
 
 impl ControllerKind {
     /// Every kind, in the order the tools list them.
-    pub const ALL: [Self; 4] = [Self::Obqac, Self::Nmpc, Self::Inmpc, Self::Lqr];
+    pub const ALL: [Self; 5] = [Self::Obqac, Self::Nmpc, Self::Inmpc, Self::Lqr, Self::Rl];
 
     /// The kind of a config or command-line name.
     pub fn from_name(name: &str) -> Option<Self> {
@@ -41,6 +43,7 @@ impl ControllerKind {
             Self::Nmpc => "Nonlinear MPC",
             Self::Inmpc => "Nonlinear MPC with integral action",
             Self::Lqr => "LTV LQR",
+            Self::Rl => "The paper's RL baseline (DDPG policy of [rl] policy)",
         }
     }
 
@@ -51,6 +54,7 @@ impl ControllerKind {
             Self::Nmpc => "nmpc",
             Self::Inmpc => "inmpc",
             Self::Lqr => "lqr",
+            Self::Rl => "rl",
         }
     }
 }
@@ -395,9 +399,9 @@ pub const CONTROLLER_KEYS: Keys = Keys {
         key(
             "kind",
             Some("\"obqac\""),
-            Allowed::OneOf(&["obqac", "nmpc", "inmpc", "lqr"]),
+            Allowed::OneOf(&["obqac", "nmpc", "inmpc", "lqr", "rl"]),
             Apply::Reload,
-            "Controller kind: \"obqac\" (the paper's controller), \"nmpc\" (nonlinear MPC), \"inmpc\" (nonlinear MPC with integral action) or \"lqr\" (LTV LQR)",
+            "Controller kind: \"obqac\" (the paper's controller), \"nmpc\" (nonlinear MPC), \"inmpc\" (nonlinear MPC with integral action), \"lqr\" (LTV LQR) or \"rl\" (the paper's RL baseline, [rl] policy)",
         ),
         key("period_s", Some("0.05"), Allowed::closed(0.001, 1.0), Apply::Restart, "Sampling period Ts, s"),
         key(

@@ -1,9 +1,9 @@
 //! Which controllers' `step()` touches the heap after set-up: the claim the README makes, tested
 //! for every controller kind. OBQAC with the closed form and the LTV LQR allocate nothing (they
 //! may run in the real-time loop allocation-free); OBQAC with Clarabel allocates once per step
-//! (inside Clarabel), the NMPC and the iNMPC allocate in their solver every step. A counting global
-//! allocator counts the allocations made by this thread while a window is open (other test
-//! threads are not counted).
+//! (inside Clarabel), the RL agent's actor allocates nothing, the NMPC and the iNMPC allocate in
+//! their solver every step. A counting global allocator counts the allocations made by this thread
+//! while a window is open (other test threads are not counted).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -138,6 +138,12 @@ fn obqac_step_with_clarabel_allocates_once_per_step_as_documented() {
 #[test]
 fn the_ltv_lqr_step_allocates_nothing() {
     assert_eq!(allocations_of_kind(ControllerKind::Lqr, 600), 0);
+}
+
+#[test]
+fn the_rl_step_allocates_nothing() {
+    // The shipped policy's actor: fixed-size arrays, evaluated on the stack.
+    assert_eq!(allocations_of_kind(ControllerKind::Rl, 600), 0);
 }
 
 #[test]

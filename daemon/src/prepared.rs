@@ -4,6 +4,7 @@
 
 use obqac_core::config::schema::Keys;
 use obqac_core::control::lqr::LQR_KEYS;
+use obqac_core::control::rl::RL_KEYS;
 use obqac_core::control::mpc::inmpc::INMPC_KEYS;
 use obqac_core::control::mpc::nmpc::NMPC_KEYS;
 use obqac_core::path::PATH_KEYS;
@@ -112,7 +113,7 @@ impl DaemonConfig {
 }
 
 /// The sections `obqac-controller` reads, as declared.
-pub const DAEMON_SECTIONS: [&Keys; 9] = [
+pub const DAEMON_SECTIONS: [&Keys; 10] = [
     &IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,
@@ -121,6 +122,7 @@ pub const DAEMON_SECTIONS: [&Keys; 9] = [
     &NMPC_KEYS,
     &INMPC_KEYS,
     &LQR_KEYS,
+    &RL_KEYS,
     &RECORDER_KEYS,
 ];
 

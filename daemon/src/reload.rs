@@ -394,6 +394,34 @@ mod tests {
     }
 
     #[test]
+    fn a_bad_rl_policy_is_rejected_naming_the_file_and_the_problem() {
+        let dir = std::env::temp_dir().join(format!("obqac_reload_rl_{}", std::process::id()));
+        let running = DaemonConfig::from_file(&ConfigFile::parse("", "t").unwrap()).unwrap();
+        // The shipped policy loads.
+        let p = write(&dir, "[controller]\nkind = \"rl\"\n");
+        assert_eq!(prepare_reload(&p, &running, 2).unwrap().prepared.controller.name(), "rl");
+        let shipped = obqac_core::control::rl::policy::SHIPPED_TEXT;
+        let truncated = &shipped[..shipped.len() / 2];
+        let wrong_version = shipped.replacen("version = 1", "version = 7", 1);
+        let short = shipped.replacen("b4 = [", "b4 = [0.5, ", 1);
+        for (name, text, what) in [
+            ("truncated.toml", truncated, "truncated.toml: "),
+            ("version.toml", wrong_version.as_str(), "this build reads version 1"),
+            ("short.toml", short.as_str(), "actor.b4 has 2 numbers, expected 1"),
+        ] {
+            let policy = dir.join(name);
+            std::fs::write(&policy, text).unwrap();
+            let p = write(&dir, &format!("[controller]\nkind = \"rl\"\n[rl]\npolicy = {:?}\n", policy));
+            let e = prepare_reload(&p, &running, 2).err().expect(name).to_string();
+            assert!(e.contains(&policy.display().to_string()) && e.contains(what), "{name}: {e}");
+        }
+        let p = write(&dir, "[controller]\nkind = \"rl\"\n[rl]\npolicy = \"/nonexistent/p.toml\"\n");
+        let e = prepare_reload(&p, &running, 2).err().unwrap().to_string();
+        assert!(e.contains("/nonexistent/p.toml: cannot be read"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn cause_names_are_joined() {
         assert_eq!(cause_names(0), "none");
         assert_eq!(

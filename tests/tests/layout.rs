@@ -48,6 +48,8 @@ fn the_core_links_no_runtime_io_or_tooling_crate() {
             "mcap",
             "clap",
             "tokio",
+            "candle-core",
+            "candle-nn",
         ],
     );
 }
@@ -56,7 +58,7 @@ fn the_core_links_no_runtime_io_or_tooling_crate() {
 fn the_daemon_links_no_plotting_parallelism_driver_or_bridge_crate() {
     assert_none_of(
         "obqac-daemon",
-        &["plotters", "rayon", "indicatif", "obqac-sensors", "obqac-unitree", "obqac"],
+        &["plotters", "rayon", "indicatif", "obqac-sensors", "obqac-unitree", "obqac", "candle-core", "candle-nn"],
     );
 }
 

@@ -40,7 +40,7 @@ pub struct CompareArgs {
     /// Seed of the random starts.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Comma-separated controllers: obqac, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N]
+    /// Comma-separated controllers: obqac, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N], rl
     /// (N = horizon; without it the config's horizon).
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_CONTROLLERS)]
     pub controllers: Vec<ControllerToken>,
@@ -54,6 +54,10 @@ pub struct CompareArgs {
     /// folder.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Also run every controller from these start distances (m, comma-separated; ring starts,
+    /// random bearing and heading) and print the share of trials that end on the path.
+    #[arg(long, value_delimiter = ',', value_name = "D1,D2,...")]
+    pub start_distance: Vec<f64>,
     /// Worker threads (default: one per core). `--jobs 1` gives the cleanest compute timings.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
     pub jobs: Option<u64>,
@@ -90,9 +94,10 @@ impl FromStr for ControllerToken {
             "inmpc" => (ControllerKind::Inmpc, false),
             "lqr" => (ControllerKind::Lqr, false),
             "lqr-sat" => (ControllerKind::Lqr, true),
+            "rl" if horizon.is_none() => (ControllerKind::Rl, false),
             _ => {
                 return Err(format!(
-                    "unknown controller `{s}` (expected obqac, nmpc[-N], inmpc[-N], lqr[-N] or lqr-sat[-N])"
+                    "unknown controller `{s}` (expected obqac, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N] or rl)"
                 ));
             }
         };
@@ -142,6 +147,9 @@ pub struct CompareJson<'a> {
     pub ts: f64,
     /// One entry per controller.
     pub controllers: &'a [ControllerResult],
+    /// The `--start-distance` sweep (absent without it).
+    #[serde(skip_serializing_if = "super::sweep::no_rows")]
+    pub start_distance_sweep: &'a [super::sweep::SweepRow],
 }
 
 /// Runs `obqac compare`.
@@ -151,13 +159,14 @@ pub fn run(args: &CompareArgs) -> Result<(), super::CliError> {
     let exp = experiment(args).map_err(usage)?;
     exp.check_size(args.trials).map_err(super::CliError::usage)?;
     let specs = specs(args, &exp).map_err(usage)?;
+    super::sweep::check(&args.start_distance).map_err(super::CliError::Usage)?;
     compare(args, &exp, &specs).map_err(super::CliError::Runtime)
 }
 
 /// Runs every controller on the same starts and prints the outcome.
 fn compare(args: &CompareArgs, exp: &Experiment, specs: &[ControllerSpec]) -> anyhow::Result<()> {
     let pool = thread_pool(args.jobs)?;
-    let bar = progress(args.trials as usize * specs.len());
+    let bar = progress(args.trials as usize * specs.len() * (1 + args.start_distance.len()));
     let mut results = Vec::with_capacity(specs.len());
     // Trial 0 of every controller, kept for the figures.
     let mut first_runs = Vec::new();
@@ -169,11 +178,16 @@ fn compare(args: &CompareArgs, exp: &Experiment, specs: &[ControllerSpec]) -> an
             first_runs.push((token.label.clone(), trials.swap_remove(0)));
         }
     }
+    let labelled: Vec<(String, ControllerSpec)> =
+        args.controllers.iter().map(|t| t.label.clone()).zip(specs.iter().cloned()).collect();
+    let sweep = pool.install(|| {
+        super::sweep::run(exp, &labelled, &args.start_distance, args.trials as usize, args.seed, &bar)
+    })?;
     bar.finish_and_clear();
     if let Some(dir) = &args.plot {
         plot(dir, exp, &first_runs, &results)?;
     }
-    print(args, exp, &results)
+    print(args, exp, &results, &sweep)
 }
 
 /// The comparison figures: metrics over k and the OBQAC/LQR profiles of trial 0, and the Pareto
@@ -291,7 +305,12 @@ fn summarise(label: &str, trials: &[RunResult], wall_s: f64) -> ControllerResult
     }
 }
 
-fn print(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult]) -> anyhow::Result<()> {
+fn print(
+    args: &CompareArgs,
+    exp: &Experiment,
+    results: &[ControllerResult],
+    sweep: &[super::sweep::SweepRow],
+) -> anyhow::Result<()> {
     let text = if args.json {
         let doc = CompareJson {
             scenario: &exp.scenario,
@@ -300,10 +319,12 @@ fn print(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult]) -> 
             limits: exp.run_setup().limits,
             ts: exp.ts(),
             controllers: results,
+            start_distance_sweep: sweep,
         };
         serde_json::to_string_pretty(&doc)? + "\n"
     } else {
-        report(args, exp, results, if args.markdown { Style::Markdown } else { Style::Plain })
+        let style = if args.markdown { Style::Markdown } else { Style::Plain };
+        report(args, exp, results, style) + &sweep_report(sweep, style)
     };
     emit(&text).context("writing to standard output")
 }
@@ -360,6 +381,20 @@ fn report(args: &CompareArgs, exp: &Experiment, results: &[ControllerResult], st
     );
     out += &ratios(results);
     out
+}
+
+/// The `--start-distance` table (empty without the sweep).
+fn sweep_report(sweep: &[super::sweep::SweepRow], style: Style) -> String {
+    if sweep.is_empty() {
+        return String::new();
+    }
+    let (head, rows) = super::sweep::table(sweep);
+    let head: Vec<&str> = head.iter().map(String::as_str).collect();
+    format!(
+        "\ntrials on the path at the end (planar error <= {} m over the last quarter of the run), by start distance:\n{}",
+        super::sweep::ON_PATH_M,
+        render(&head, &rows, style)
+    )
 }
 
 fn main_row(r: &ControllerResult) -> Vec<String> {
@@ -493,6 +528,7 @@ mod tests {
             json: false,
             markdown: true,
             plot: None,
+            start_distance: vec![],
             jobs: Some(1),
         };
         let exp = experiment(&args).unwrap();

@@ -9,6 +9,7 @@ use clap::Args;
 use obqac_core::config::schema::Keys;
 use obqac_core::control::ControllerSpec;
 use obqac_core::control::lqr::{LQR_KEYS, LqrConfig};
+use obqac_core::control::rl::{RL_KEYS, RlConfig};
 use obqac_core::control::mpc::inmpc::INMPC_KEYS;
 use obqac_core::control::mpc::nmpc::NMPC_KEYS;
 use obqac_core::control::mpc::{InmpcConfig, NmpcConfig};
@@ -37,7 +38,7 @@ pub struct ConfigCheckArgs {
 
 /// Every section's key declarations, in [`SECTIONS`] order: what `obqac config keys` prints and
 /// what the documented example is held to.
-pub const DECLARATIONS: [&Keys; 15] = [
+pub const DECLARATIONS: [&Keys; 16] = [
     &obqac_ipc::config::IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,
@@ -46,6 +47,7 @@ pub const DECLARATIONS: [&Keys; 15] = [
     &NMPC_KEYS,
     &INMPC_KEYS,
     &LQR_KEYS,
+    &RL_KEYS,
     &SIM_KEYS,
     &keys::GPS_KEYS,
     &keys::IMU_KEYS,
@@ -81,13 +83,14 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
             .map_err(|e| e.to_string())
             .and_then(|p| p.reference(0.05, 1).map(|_| format!("{p:?}")).map_err(|e| e.to_string())),
         "limits" => parsed::<LimitsConfig>(file, name),
-        "obqac" | "nmpc" | "inmpc" | "lqr" => {
+        "obqac" | "nmpc" | "inmpc" | "lqr" | "rl" => {
             let kind = ControllerKind::from_name(name).expect("a controller section");
             let text = match kind {
                 ControllerKind::Obqac => parsed::<ObqacConfig>(file, name),
                 ControllerKind::Nmpc => parsed::<NmpcConfig>(file, name),
                 ControllerKind::Inmpc => parsed::<InmpcConfig>(file, name),
                 ControllerKind::Lqr => parsed::<LqrConfig>(file, name),
+                ControllerKind::Rl => parsed::<RlConfig>(file, name),
             };
             also(text, ControllerSpec::from_config(kind, file, None).map(drop).map_err(|e| e.to_string()))
         }

@@ -10,6 +10,8 @@ pub mod reach;
 pub mod replay;
 pub mod report;
 pub mod sim;
+pub mod sweep;
+pub mod train;
 
 use std::path::PathBuf;
 

@@ -22,6 +22,7 @@ pub const SECTIONS: &[&str] = &[
     "nmpc",
     "inmpc",
     "lqr",
+    "rl",
     "sim",
     "gps",
     "imu",

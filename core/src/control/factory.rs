@@ -4,6 +4,8 @@
 use crate::config::{ConfigError, ConfigFile};
 
 use super::lqr::{Lqr, LqrConfig};
+use super::rl::policy::PolicyError;
+use super::rl::{Rl, RlConfig, RlPolicy};
 use super::mpc::{InmpcConfig, Mpc, MpcParams, NmpcConfig};
 use super::{Controller, Limits, Obqac, ObqacGains};
 use crate::setup::{ControllerKind, ObqacConfig};
@@ -19,6 +21,8 @@ pub enum ControllerSpec {
     Inmpc(MpcParams, ObqacGains),
     /// LTV LQR.
     Lqr(LqrConfig),
+    /// The RL agent with its loaded policy.
+    Rl(RlPolicy),
 }
 
 /// A controller could not be built.
@@ -30,6 +34,9 @@ pub enum BuildError {
     /// The controller's solver could not be set up.
     #[error("{0}")]
     Solver(String),
+    /// The RL policy file cannot be used.
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
     /// The kind is not available.
     #[error("controller kind `{0}` is not implemented yet")]
     NotImplemented(&'static str),
@@ -63,6 +70,7 @@ impl ControllerSpec {
                 }
                 Ok(Self::Lqr(c))
             }
+            ControllerKind::Rl => Ok(Self::Rl(file.section::<RlConfig>("rl")?.load()?)),
         }
     }
 
@@ -75,10 +83,11 @@ impl ControllerSpec {
                 Ok(Box::new(Mpc::new(p.clone(), g.clone(), limits, ts).map_err(|e| solver(&e))?))
             }
             Self::Lqr(c) => Ok(Box::new(Lqr::new(c.clone(), limits, ts)?)),
+            Self::Rl(p) => Ok(Box::new(Rl::new(p, limits, ts))),
         }
     }
 
-    /// Name used in reports (`obqac`, `nmpc-20`, `inmpc-20`, `lqr`, `lqr-sat`).
+    /// Name used in reports (`obqac`, `nmpc-20`, `inmpc-20`, `lqr`, `lqr-sat`, `rl`).
     pub fn label(&self) -> String {
         match self {
             Self::Obqac(_) => "obqac".into(),
@@ -86,6 +95,7 @@ impl ControllerSpec {
             Self::Inmpc(p, _) => format!("inmpc-{}", p.horizon),
             Self::Lqr(c) if c.saturate => "lqr-sat".into(),
             Self::Lqr(_) => "lqr".into(),
+            Self::Rl(_) => "rl".into(),
         }
     }
 }
@@ -110,8 +120,7 @@ mod tests {
     #[test]
     fn every_kind_builds_with_defaults() {
         let f = file("");
-        for kind in [ControllerKind::Obqac, ControllerKind::Nmpc, ControllerKind::Inmpc, ControllerKind::Lqr]
-        {
+        for kind in ControllerKind::ALL {
             let spec = ControllerSpec::from_config(kind, &f, Some(3)).unwrap();
             let c = spec.build(Limits::default(), 0.05).unwrap();
             assert_eq!(c.name(), spec.label());

@@ -9,6 +9,7 @@ pub mod lqr;
 pub mod mpc;
 pub mod obqac;
 pub mod qp;
+pub mod rl;
 
 use std::time::Duration;
 

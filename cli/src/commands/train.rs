@@ -1,0 +1,193 @@
+//! `obqac train rl`: trains the paper's RL baseline and writes its policy file, the learning
+//! curve as CSV and as a figure.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::{CliError, load_config};
+use crate::train::ddpg::DdpgConfig;
+use crate::train::env::EnvConfig;
+use crate::train::{EpisodeRecord, TrainConfig, train};
+use obqac_core::sim::{Experiment, Scenario};
+
+/// `obqac train ...`.
+#[derive(Subcommand, Debug, Clone)]
+pub enum TrainCommand {
+    /// Train the paper's RL baseline (a 1-D DDPG agent used for the body x and y axes).
+    Rl(TrainRlArgs),
+}
+
+/// Arguments of `obqac train rl`. The defaults are the authors' settings where they are known
+/// (README, "The RL baseline").
+#[derive(Args, Debug, Clone)]
+pub struct TrainRlArgs {
+    /// Scenario whose period, limits and path speed the agent trains for (default paper-sim when
+    /// no config is given).
+    #[arg(long, value_parser = crate::args::scenario())]
+    pub scenario: Option<Scenario>,
+    /// TOML file: [controller] period_s, [limits] (the x axis: velocity and acceleration box),
+    /// [path] speed_mps (the largest reference speed).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Most episodes (the paper: at most 5000).
+    #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub episodes: u64,
+    /// Seed of every random number of the run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Policy file to write.
+    #[arg(long, default_value = "rl-policy.toml")]
+    pub out: PathBuf,
+    /// Learning curve CSV (default: the policy file with `.curve.csv`).
+    #[arg(long)]
+    pub curve: Option<PathBuf>,
+    /// Folder for the learning-curve figure (PNG and SVG; default: the policy file's folder).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Steps per episode (the paper's EPISODE_STEPS).
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(10..=100_000))]
+    pub episode_steps: u64,
+    /// One minibatch update every this many steps.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub learn_every: u64,
+    /// Initial error drawn in [-E, E], m.
+    #[arg(long, default_value_t = 1.0)]
+    pub start_error: f64,
+    /// Greedy evaluation every this many episodes.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub eval_every: u64,
+    /// Stop after this many consecutive evaluations with success >= 0.95.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub stop_after: u64,
+    /// Actor learning rate (Adam).
+    #[arg(long, default_value_t = 1e-4)]
+    pub actor_lr: f64,
+    /// Critic learning rate (Adam).
+    #[arg(long, default_value_t = 1e-3)]
+    pub critic_lr: f64,
+}
+
+/// Runs `obqac train ...`.
+pub fn run(cmd: &TrainCommand) -> Result<(), CliError> {
+    match cmd {
+        TrainCommand::Rl(a) => run_rl(a),
+    }
+}
+
+fn check(name: &str, v: f64, lo: f64, hi: f64) -> Result<f64, CliError> {
+    if v.is_finite() && v > lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(CliError::Usage(format!("--{name} = {v}: must be a finite number in ({lo}, {hi}]")))
+    }
+}
+
+/// The run's settings from the scenario, the configuration and the flags.
+pub fn config(a: &TrainRlArgs) -> Result<TrainConfig, CliError> {
+    let user = load_config(a.config.as_ref())?;
+    let scenario = a.scenario.or(if a.config.is_none() { Some(Scenario::PaperSim) } else { None });
+    let exp = Experiment::new(scenario, &user).map_err(CliError::usage)?;
+    let limits = exp.control.limits.limits();
+    let env = EnvConfig {
+        ts: exp.ts(),
+        velocity_max: limits.velocity_max[1],
+        action_max: limits.accel_max[1],
+        episode_steps: a.episode_steps,
+        start_error_max: check("start-error", a.start_error, 0.0, 100.0)?,
+        ref_speed_max: exp.control.path.speed_mps,
+        kd: 5.0,
+        kc: 0.001,
+    };
+    Ok(TrainConfig {
+        env,
+        ddpg: DdpgConfig {
+            gamma: 0.99,
+            tau: 1e-3,
+            actor_lr: check("actor-lr", a.actor_lr, 0.0, 1.0)?,
+            critic_lr: check("critic-lr", a.critic_lr, 0.0, 1.0)?,
+        },
+        seed: a.seed,
+        episodes: a.episodes,
+        minibatch: 64,
+        buffer: 1_000_000,
+        learn_every: a.learn_every,
+        ou_theta: 0.15,
+        ou_sigma: 0.3,
+        eval_every: a.eval_every,
+        eval_episodes: 20,
+        stop_after: a.stop_after,
+        stop_success: 0.95,
+    })
+}
+
+fn run_rl(a: &TrainRlArgs) -> Result<(), CliError> {
+    let cfg = config(a)?;
+    let curve_path = a.curve.clone().unwrap_or_else(|| a.out.with_extension("curve.csv"));
+    let plot_dir = a.plot.clone().unwrap_or_else(|| a.out.parent().map(Path::to_path_buf).unwrap_or_default());
+    let mut csv = std::io::BufWriter::new(
+        std::fs::File::create(&curve_path).with_context(|| format!("creating {}", curve_path.display()))?,
+    );
+    writeln!(csv, "episode,return,success,critic_loss,actor_loss,eval_success,eval_return")
+        .with_context(|| format!("writing {}", curve_path.display()))?;
+    let bar = progress(cfg.episodes);
+    let mut write_err = None;
+    let t0 = Instant::now();
+    let out = train(&cfg, &mut |r: &EpisodeRecord| {
+        bar.inc(1);
+        if let Some((s, ret)) = r.eval {
+            bar.set_message(format!("eval success {:.0} %, return {ret:.0}", 100.0 * s));
+        }
+        if let Err(e) = writeln!(csv, "{}", csv_line(r)) {
+            write_err.get_or_insert(e);
+        }
+    })?;
+    bar.finish_and_clear();
+    let wall = t0.elapsed().as_secs_f64();
+    if let Some(e) = write_err {
+        return Err(anyhow::Error::new(e).context(format!("writing {}", curve_path.display())).into());
+    }
+    csv.flush().with_context(|| format!("writing {}", curve_path.display()))?;
+    std::fs::write(&a.out, out.policy.to_text()).with_context(|| format!("writing {}", a.out.display()))?;
+    let files = crate::plots::plot_learning_curve(&plot_dir, &out.curve)
+        .with_context(|| format!("writing the learning curve into {}", plot_dir.display()))?;
+    let t = &out.policy.training;
+    eprintln!(
+        "trained {} episodes in {wall:.0} s ({}); last evaluation: {:.0} % of {} episodes within 0.05 m",
+        t.episodes,
+        t.stopped,
+        100.0 * t.final_success_rate,
+        cfg.eval_episodes
+    );
+    eprintln!("wrote {} and {}", a.out.display(), curve_path.display());
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// One CSV line; empty evaluation cells between evaluations, empty losses before learning.
+pub fn csv_line(r: &EpisodeRecord) -> String {
+    let num = |v: f64| if v.is_finite() { format!("{v}") } else { String::new() };
+    let (es, er) = r.eval.map_or((String::new(), String::new()), |(s, ret)| (num(s), num(ret)));
+    format!(
+        "{},{},{},{},{},{es},{er}",
+        r.episode,
+        num(r.ret),
+        u8::from(r.success),
+        num(r.critic_loss),
+        num(r.actor_loss)
+    )
+}
+
+fn progress(n: u64) -> ProgressBar {
+    let bar = ProgressBar::new(n);
+    let style = ProgressStyle::with_template("[{bar:40}] {pos}/{len} episodes, {elapsed} elapsed, {eta} left  {msg}")
+        .expect("static template");
+    bar.set_style(style);
+    bar
+}

@@ -1,0 +1,95 @@
+//! `obqac train rl` as a user runs it: a tiny training run (a few short episodes) through the real
+//! binary writes a policy file, a learning curve and its figure; the critic's loss falls; the
+//! file round-trips and is reproduced from the seed; `obqac sim --controller rl` runs it; a bad
+//! policy file is refused with its name.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use obqac_core::control::rl::policy::PolicyFile;
+
+fn obqac(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_obqac")).args(args).output().expect("obqac runs")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("obqac_train_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Trains 6 episodes of 200 steps with an update every step into `dir`; returns the policy path.
+fn tiny_run(dir: &Path, seed: &str) -> PathBuf {
+    let out = dir.join("policy.toml");
+    let o = obqac(&[
+        "train",
+        "rl",
+        "--episodes",
+        "6",
+        "--episode-steps",
+        "200",
+        "--learn-every",
+        "1",
+        "--eval-every",
+        "3",
+        "--seed",
+        seed,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+/// The critic losses of the curve CSV, per episode (blank before learning starts).
+fn critic_losses(csv: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("episode,return,success,critic_loss,actor_loss,eval_success,eval_return")
+    );
+    lines.filter_map(|l| l.split(',').nth(3).and_then(|v| v.parse().ok())).collect()
+}
+
+#[test]
+fn a_tiny_run_learns_writes_and_reproduces_its_policy() {
+    let d = dir("tiny");
+    let policy = tiny_run(&d, "5");
+    let losses = critic_losses(&d.join("policy.curve.csv"));
+    assert_eq!(losses.len(), 6, "{losses:?}");
+    assert!(losses[5] < losses[0], "the critic's loss does not fall: {losses:?}");
+    assert!(d.join("learning_curve.png").is_file() && d.join("learning_curve.svg").is_file());
+
+    let text = std::fs::read_to_string(&policy).unwrap();
+    let p = PolicyFile::load(&policy).unwrap();
+    assert_eq!(p.to_text(), text, "the file round-trips");
+    assert_eq!((p.training.seed, p.training.episodes, p.training.episode_steps), (5, 6, 200));
+
+    let again = tiny_run(&dir("tiny_again"), "5");
+    assert_eq!(std::fs::read_to_string(again).unwrap(), text, "not reproduced from the seed");
+    let other = tiny_run(&dir("tiny_other"), "6");
+    assert_ne!(std::fs::read_to_string(other).unwrap(), text, "the seed changes nothing");
+
+    // The trained file drives the simulator.
+    let cfg = d.join("sim.toml");
+    std::fs::write(&cfg, format!("[controller]\nkind = \"rl\"\n[rl]\npolicy = {policy:?}\n")).unwrap();
+    let o = obqac(&["sim", "--scenario", "field-circle", "--config", cfg.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("\"controller\": \"rl\""));
+}
+
+#[test]
+fn a_bad_policy_file_is_refused_with_its_name() {
+    let d = dir("bad");
+    let policy = d.join("cut.toml");
+    let shipped = obqac_core::control::rl::policy::SHIPPED_TEXT;
+    std::fs::write(&policy, &shipped[..shipped.len() / 3]).unwrap();
+    let cfg = d.join("sim.toml");
+    std::fs::write(&cfg, format!("[rl]\npolicy = {policy:?}\n")).unwrap();
+    let o = obqac(&["sim", "--controller", "rl", "--config", cfg.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(&format!("RL policy {}", policy.display())), "{err}");
+}
