@@ -1,6 +1,5 @@
 //! One control step of the baselines in the paper's scenario: NMPC N = 20 and N = 10 (RTI),
-//! iNMPC N = 20, full SQP N = 20, LTV LQR N = 20, the RL agent (the shipped policy), and OBQAC for
-//! scale.
+//! iNMPC N = 20, full SQP N = 20, LTV LQR N = 20, and OBQAC for scale.
 //!
 //! Each criterion benchmark times the controller inside a running closed loop: the robot starts
 //! on `P_0`, 300 steps are run before timing (a warm start like that of a running loop), and
@@ -74,7 +73,6 @@ fn baselines(c: &mut Criterion) {
     bench_one(c, &exp, "inmpc_rti_n20_step", ControllerKind::Inmpc, 20);
     bench_one(c, &exp, "lqr_n20_step", ControllerKind::Lqr, 20);
     bench_one(c, &exp, "obqac_step", ControllerKind::Obqac, 1);
-    bench_one(c, &exp, "rl_step", ControllerKind::Rl, 1);
     let sqp = ConfigFile::parse("[nmpc]\nscheme = \"sqp\"\ntime_budget_s = 1.0\n", "bench").unwrap();
     let exp = Experiment::new(Some(Scenario::PaperSim), &sqp).unwrap();
     bench_one(c, &exp, "nmpc_sqp_n20_step", ControllerKind::Nmpc, 20);
@@ -100,7 +98,6 @@ fn closed_loop_percentiles() {
         ("inmpc-20", ControllerKind::Inmpc, 20),
         ("lqr", ControllerKind::Lqr, 20),
         ("obqac", ControllerKind::Obqac, 1),
-        ("rl", ControllerKind::Rl, 1),
     ];
     let k = exp.reference.last_index;
     println!("closed-loop step time, 3 paper-sim runs of {k} steps from random 3 m starts:");

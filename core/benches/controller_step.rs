@@ -1,4 +1,5 @@
-//! Cost of one OBQAC step (closed form and Clarabel) on realistic inputs (the paper's simulated
+//! Cost of one OBQAC step (closed form and Clarabel) and of one RL-agent step (the shipped
+//! policy's actor, both axes) on realistic inputs (the paper's simulated
 //! experiment with 100 Monte Carlo trials is `cargo bench -p obqac --bench trials`).
 //!
 //! The step inputs are recorded from a closed-loop paper-sim run started 3 m from the lemniscate,
@@ -11,6 +12,7 @@ use obqac_core::config::ConfigFile;
 use obqac_core::control::obqac::SolverChoice;
 use obqac_core::control::{Controller, Obqac, ObqacGains, StepInput};
 use obqac_core::model::{self, Control, State};
+use obqac_core::setup::ControllerKind;
 use obqac_core::sim::{Experiment, Scenario};
 use obqac_core::time::FrozenClock;
 
@@ -72,6 +74,20 @@ fn bench_step(c: &mut Criterion) {
         });
     }
     group.finish();
+    // The RL agent (target: median <= 2 us) on the same inputs.
+    let spec = exp.spec(Some(ControllerKind::Rl), None).expect("the shipped policy loads");
+    let setup = exp.run_setup();
+    let mut ctrl = spec.build(setup.limits, setup.ts).expect("the RL agent builds");
+    let mut i = 0;
+    c.bench_function("rl_step", |b| {
+        b.iter(|| {
+            let (k, q, u_prev) = inputs[i];
+            i = (i + 1) % inputs.len();
+            let input =
+                StepInput { q, reference: exp.reference.window(k, 1), u_prev, clock: &FrozenClock, deadline: None };
+            black_box(ctrl.step(black_box(&input)))
+        })
+    });
 }
 
 criterion_group!(benches, bench_step);

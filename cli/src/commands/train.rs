@@ -12,7 +12,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::{CliError, load_config};
 use crate::train::ddpg::DdpgConfig;
 use crate::train::env::EnvConfig;
-use crate::train::{EpisodeRecord, TrainConfig, train};
+use crate::train::{EpisodeRecord, Observer, TrainConfig, train};
+use obqac_core::control::rl::policy::PolicyFile;
 use obqac_core::sim::{Experiment, Scenario};
 
 /// `obqac train ...`.
@@ -125,6 +126,42 @@ pub fn config(a: &TrainRlArgs) -> Result<TrainConfig, CliError> {
     })
 }
 
+/// Writes the curve as it grows, and the policy and the figure at every checkpoint.
+struct Files<'a> {
+    args: &'a TrainRlArgs,
+    csv: std::io::BufWriter<std::fs::File>,
+    curve_path: PathBuf,
+    plot_dir: PathBuf,
+    bar: ProgressBar,
+    write_err: Option<std::io::Error>,
+}
+
+impl Observer for Files<'_> {
+    fn episode(&mut self, r: &EpisodeRecord) {
+        self.bar.inc(1);
+        if let Some((s, ret)) = r.eval {
+            self.bar.set_message(format!("eval success {:.0} %, return {ret:.0}", 100.0 * s));
+        }
+        if let Err(e) = writeln!(self.csv, "{}", csv_line(r)) {
+            self.write_err.get_or_insert(e);
+        }
+    }
+
+    fn checkpoint(&mut self, policy: &PolicyFile, curve: &[EpisodeRecord]) -> anyhow::Result<()> {
+        if let Some(e) = self.write_err.take() {
+            return Err(anyhow::Error::new(e).context(format!("writing {}", self.curve_path.display())));
+        }
+        self.csv.flush().with_context(|| format!("writing {}", self.curve_path.display()))?;
+        let out = &self.args.out;
+        let tmp = out.with_extension("toml.tmp");
+        std::fs::write(&tmp, policy.to_text()).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
+        crate::plots::plot_learning_curve(&self.plot_dir, curve)
+            .with_context(|| format!("writing the learning curve into {}", self.plot_dir.display()))?;
+        Ok(())
+    }
+}
+
 fn run_rl(a: &TrainRlArgs) -> Result<(), CliError> {
     let cfg = config(a)?;
     let curve_path = a.curve.clone().unwrap_or_else(|| a.out.with_extension("curve.csv"));
@@ -134,39 +171,25 @@ fn run_rl(a: &TrainRlArgs) -> Result<(), CliError> {
     );
     writeln!(csv, "episode,return,success,critic_loss,actor_loss,eval_success,eval_return")
         .with_context(|| format!("writing {}", curve_path.display()))?;
-    let bar = progress(cfg.episodes);
-    let mut write_err = None;
+    let mut files = Files { args: a, csv, curve_path, plot_dir, bar: progress(cfg.episodes), write_err: None };
     let t0 = Instant::now();
-    let out = train(&cfg, &mut |r: &EpisodeRecord| {
-        bar.inc(1);
-        if let Some((s, ret)) = r.eval {
-            bar.set_message(format!("eval success {:.0} %, return {ret:.0}", 100.0 * s));
-        }
-        if let Err(e) = writeln!(csv, "{}", csv_line(r)) {
-            write_err.get_or_insert(e);
-        }
-    })?;
-    bar.finish_and_clear();
-    let wall = t0.elapsed().as_secs_f64();
-    if let Some(e) = write_err {
-        return Err(anyhow::Error::new(e).context(format!("writing {}", curve_path.display())).into());
-    }
-    csv.flush().with_context(|| format!("writing {}", curve_path.display()))?;
-    std::fs::write(&a.out, out.policy.to_text()).with_context(|| format!("writing {}", a.out.display()))?;
-    let files = crate::plots::plot_learning_curve(&plot_dir, &out.curve)
-        .with_context(|| format!("writing the learning curve into {}", plot_dir.display()))?;
+    let out = train(&cfg, &mut files)?;
+    files.bar.finish_and_clear();
     let t = &out.policy.training;
     eprintln!(
-        "trained {} episodes in {wall:.0} s ({}); last evaluation: {:.0} % of {} episodes within 0.05 m",
+        "trained {} episodes in {:.0} s ({}); last evaluation: {:.0} % of {} episodes within 0.05 m",
         t.episodes,
+        t0.elapsed().as_secs_f64(),
         t.stopped,
         100.0 * t.final_success_rate,
         cfg.eval_episodes
     );
-    eprintln!("wrote {} and {}", a.out.display(), curve_path.display());
-    for f in files {
-        eprintln!("wrote {}", f.display());
-    }
+    eprintln!(
+        "wrote {}, {} and the learning curve in {}",
+        a.out.display(),
+        files.curve_path.display(),
+        files.plot_dir.display()
+    );
     Ok(())
 }
 

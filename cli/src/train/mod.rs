@@ -166,8 +166,18 @@ fn scaled(obs: [f64; OBS], s: &Scaling) -> [f32; OBS] {
     std::array::from_fn(|i| (obs[i] * s.observation[i]) as f32)
 }
 
-/// Trains; `on_episode` sees every record as it is made (progress bar, CSV).
-pub fn train(cfg: &TrainConfig, on_episode: &mut dyn FnMut(&EpisodeRecord)) -> Result<Outcome> {
+/// What a run reports while it runs.
+pub trait Observer {
+    /// Every episode's record as it is made (progress bar, CSV).
+    fn episode(&mut self, rec: &EpisodeRecord);
+    /// After every evaluation: the policy as `--episodes` = this episode would have written it
+    /// (the evaluations draw from their own stream, so they do not change the run), and the curve
+    /// so far.
+    fn checkpoint(&mut self, policy: &PolicyFile, curve: &[EpisodeRecord]) -> Result<()>;
+}
+
+/// Trains.
+pub fn train(cfg: &TrainConfig, observer: &mut dyn Observer) -> Result<Outcome> {
     let scaling = cfg.scaling();
     let (mut init_rng, mut env_rng, mut noise_rng, mut batch_rng) =
         (stream(cfg.seed, 0), stream(cfg.seed, 1), stream(cfg.seed, 2), stream(cfg.seed, 3));
@@ -224,24 +234,32 @@ pub fn train(cfg: &TrainConfig, on_episode: &mut dyn FnMut(&EpisodeRecord)) -> R
             actor_loss: mean(|l| l.actor),
             eval,
         };
-        on_episode(&rec);
+        observer.episode(&rec);
         curve.push(rec);
         if converged >= cfg.stop_after {
             stopped = Some(format!(
                 "converged: {} consecutive evaluations ({} greedy episodes every {} episodes) with success >= {}",
                 cfg.stop_after, cfg.eval_episodes, cfg.eval_every, cfg.stop_success
             ));
-            break;
+        }
+        if eval.is_some() {
+            let why = stopped.clone().unwrap_or_else(|| format!("episode limit {episode} reached"));
+            let policy = policy_file(cfg, &agent, episode, why, last_eval)?;
+            observer.checkpoint(&policy, &curve)?;
+            if stopped.is_some() || last {
+                return Ok(Outcome { policy, curve });
+            }
         }
     }
-    let episodes = curve.len() as u64;
-    let stopped = stopped.unwrap_or_else(|| format!("episode limit {} reached", cfg.episodes));
-    let policy = PolicyFile {
+    unreachable!("the last episode is evaluated and returns")
+}
+
+fn policy_file(cfg: &TrainConfig, agent: &Ddpg, episodes: u64, stopped: String, rate: f64) -> Result<PolicyFile> {
+    Ok(PolicyFile {
         format: policy::FORMAT.into(),
         version: policy::VERSION,
-        scaling,
-        training: cfg.settings(episodes, stopped, last_eval),
+        scaling: cfg.scaling(),
+        training: cfg.settings(episodes, stopped, rate),
         actor: agent.actor_weights()?,
-    };
-    Ok(Outcome { policy, curve })
+    })
 }
