@@ -676,9 +676,13 @@ pub fn plot_learning_curve(
         out
     };
     let evals = |idx: usize| -> Vec<(f64, f64)> {
-        curve.iter().filter_map(|r| r.eval.map(|e| (r.episode as f64, if idx == 0 { e.0 } else { e.1 }))).collect()
+        curve
+            .iter()
+            .filter_map(|r| r.eval.map(|e| (r.episode as f64, if idx == 0 { e.0 } else { e.1 })))
+            .collect()
     };
-    let line = |label: &str, color: RGBColor, points: Vec<(f64, f64)>| Line { label: label.into(), color, points };
+    let line =
+        |label: &str, color: RGBColor, points: Vec<(f64, f64)>| Line { label: label.into(), color, points };
     let panel = |title: &str, y: &str, lines: Vec<Line>, log_y: bool| Panel {
         title: title.into(),
         x_desc: "episode".into(),

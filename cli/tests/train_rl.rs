@@ -46,10 +46,7 @@ fn tiny_run(dir: &Path, seed: &str) -> PathBuf {
 fn critic_losses(csv: &Path) -> Vec<f64> {
     let text = std::fs::read_to_string(csv).unwrap();
     let mut lines = text.lines();
-    assert_eq!(
-        lines.next(),
-        Some("episode,return,success,critic_loss,actor_loss,eval_success,eval_return")
-    );
+    assert_eq!(lines.next(), Some("episode,return,success,critic_loss,actor_loss,eval_success,eval_return"));
     lines.filter_map(|l| l.split(',').nth(3).and_then(|v| v.parse().ok())).collect()
 }
 

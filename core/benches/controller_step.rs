@@ -83,8 +83,13 @@ fn bench_step(c: &mut Criterion) {
         b.iter(|| {
             let (k, q, u_prev) = inputs[i];
             i = (i + 1) % inputs.len();
-            let input =
-                StepInput { q, reference: exp.reference.window(k, 1), u_prev, clock: &FrozenClock, deadline: None };
+            let input = StepInput {
+                q,
+                reference: exp.reference.window(k, 1),
+                u_prev,
+                clock: &FrozenClock,
+                deadline: None,
+            };
             black_box(ctrl.step(black_box(&input)))
         })
     });

@@ -4,9 +4,9 @@
 
 use obqac_core::config::schema::Keys;
 use obqac_core::control::lqr::LQR_KEYS;
-use obqac_core::control::rl::RL_KEYS;
 use obqac_core::control::mpc::inmpc::INMPC_KEYS;
 use obqac_core::control::mpc::nmpc::NMPC_KEYS;
+use obqac_core::control::rl::RL_KEYS;
 use obqac_core::path::PATH_KEYS;
 use obqac_core::setup::{CONTROLLER_KEYS, LIMITS_KEYS, OBQAC_KEYS};
 use obqac_ipc::config::{ConfigError, ConfigFile, IPC_KEYS, IpcConfig, check_range};

@@ -58,7 +58,16 @@ fn the_core_links_no_runtime_io_or_tooling_crate() {
 fn the_daemon_links_no_plotting_parallelism_driver_or_bridge_crate() {
     assert_none_of(
         "obqac-daemon",
-        &["plotters", "rayon", "indicatif", "obqac-sensors", "obqac-unitree", "obqac", "candle-core", "candle-nn"],
+        &[
+            "plotters",
+            "rayon",
+            "indicatif",
+            "obqac-sensors",
+            "obqac-unitree",
+            "obqac",
+            "candle-core",
+            "candle-nn",
+        ],
     );
 }
 

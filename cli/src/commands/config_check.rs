@@ -9,10 +9,10 @@ use clap::Args;
 use obqac_core::config::schema::Keys;
 use obqac_core::control::ControllerSpec;
 use obqac_core::control::lqr::{LQR_KEYS, LqrConfig};
-use obqac_core::control::rl::{RL_KEYS, RlConfig};
 use obqac_core::control::mpc::inmpc::INMPC_KEYS;
 use obqac_core::control::mpc::nmpc::NMPC_KEYS;
 use obqac_core::control::mpc::{InmpcConfig, NmpcConfig};
+use obqac_core::control::rl::{RL_KEYS, RlConfig};
 use obqac_core::path::{PATH_KEYS, PathConfig};
 use obqac_core::setup::{
     CONTROLLER_KEYS, ControllerConfig, ControllerKind, LIMITS_KEYS, LimitsConfig, OBQAC_KEYS, ObqacConfig,

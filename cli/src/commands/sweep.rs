@@ -80,7 +80,8 @@ pub fn run(
 pub fn table(rows: &[SweepRow]) -> (Vec<String>, Vec<Vec<String>>) {
     let mut head = vec!["controller".to_string()];
     head.extend(rows.iter().map(|r| format!("start {} m", r.start_distance_m)));
-    let labels: Vec<&String> = rows.first().map(|r| r.on_path.iter().map(|c| &c.0).collect()).unwrap_or_default();
+    let labels: Vec<&String> =
+        rows.first().map(|r| r.on_path.iter().map(|c| &c.0).collect()).unwrap_or_default();
     let body = labels
         .iter()
         .enumerate()

@@ -165,13 +165,15 @@ impl Observer for Files<'_> {
 fn run_rl(a: &TrainRlArgs) -> Result<(), CliError> {
     let cfg = config(a)?;
     let curve_path = a.curve.clone().unwrap_or_else(|| a.out.with_extension("curve.csv"));
-    let plot_dir = a.plot.clone().unwrap_or_else(|| a.out.parent().map(Path::to_path_buf).unwrap_or_default());
+    let plot_dir =
+        a.plot.clone().unwrap_or_else(|| a.out.parent().map(Path::to_path_buf).unwrap_or_default());
     let mut csv = std::io::BufWriter::new(
         std::fs::File::create(&curve_path).with_context(|| format!("creating {}", curve_path.display()))?,
     );
     writeln!(csv, "episode,return,success,critic_loss,actor_loss,eval_success,eval_return")
         .with_context(|| format!("writing {}", curve_path.display()))?;
-    let mut files = Files { args: a, csv, curve_path, plot_dir, bar: progress(cfg.episodes), write_err: None };
+    let mut files =
+        Files { args: a, csv, curve_path, plot_dir, bar: progress(cfg.episodes), write_err: None };
     let t0 = Instant::now();
     let out = train(&cfg, &mut files)?;
     files.bar.finish_and_clear();
@@ -209,8 +211,9 @@ pub fn csv_line(r: &EpisodeRecord) -> String {
 
 fn progress(n: u64) -> ProgressBar {
     let bar = ProgressBar::new(n);
-    let style = ProgressStyle::with_template("[{bar:40}] {pos}/{len} episodes, {elapsed} elapsed, {eta} left  {msg}")
-        .expect("static template");
+    let style =
+        ProgressStyle::with_template("[{bar:40}] {pos}/{len} episodes, {elapsed} elapsed, {eta} left  {msg}")
+            .expect("static template");
     bar.set_style(style);
     bar
 }

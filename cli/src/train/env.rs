@@ -91,7 +91,8 @@ impl Env {
         }
         if !self.reached && d <= REACH_M {
             self.reached = true;
-            reward += 10.0 * (c.episode_steps - self.step.min(c.episode_steps)) as f64 / c.episode_steps as f64;
+            reward +=
+                10.0 * (c.episode_steps - self.step.min(c.episode_steps)) as f64 / c.episode_steps as f64;
         }
         Transition { reward, truncated: self.step >= c.episode_steps }
     }

@@ -89,7 +89,8 @@ impl Replay {
     }
 
     fn sample(&self, n: usize, rng: &mut impl Rng) -> Batch {
-        let mut b = Batch { s: Vec::with_capacity(n * OBS), a: vec![], r: vec![], s2: Vec::with_capacity(n * OBS) };
+        let mut b =
+            Batch { s: Vec::with_capacity(n * OBS), a: vec![], r: vec![], s2: Vec::with_capacity(n * OBS) };
         for _ in 0..n {
             let row = &self.rows[rng.gen_range(0..self.rows.len())];
             b.s.extend_from_slice(&row[..OBS]);
@@ -112,7 +113,10 @@ impl TrainConfig {
     /// Network input = observation times this.
     pub fn scaling(&self) -> Scaling {
         let e = 1.0 / self.env.start_error_max.max(1e-3);
-        Scaling { observation: [e, 1.0 / self.env.velocity_max, e, 1.0], action_max_mps2: self.env.action_max }
+        Scaling {
+            observation: [e, 1.0 / self.env.velocity_max, e, 1.0],
+            action_max_mps2: self.env.action_max,
+        }
     }
 
     fn settings(&self, episodes: u64, stopped: String, final_success_rate: f64) -> TrainingSettings {
@@ -254,7 +258,13 @@ pub fn train(cfg: &TrainConfig, observer: &mut dyn Observer) -> Result<Outcome> 
     unreachable!("the last episode is evaluated and returns")
 }
 
-fn policy_file(cfg: &TrainConfig, agent: &Ddpg, episodes: u64, stopped: String, rate: f64) -> Result<PolicyFile> {
+fn policy_file(
+    cfg: &TrainConfig,
+    agent: &Ddpg,
+    episodes: u64,
+    stopped: String,
+    rate: f64,
+) -> Result<PolicyFile> {
     Ok(PolicyFile {
         format: policy::FORMAT.into(),
         version: policy::VERSION,

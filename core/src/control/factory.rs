@@ -4,9 +4,9 @@
 use crate::config::{ConfigError, ConfigFile};
 
 use super::lqr::{Lqr, LqrConfig};
+use super::mpc::{InmpcConfig, Mpc, MpcParams, NmpcConfig};
 use super::rl::policy::PolicyError;
 use super::rl::{Rl, RlConfig, RlPolicy};
-use super::mpc::{InmpcConfig, Mpc, MpcParams, NmpcConfig};
 use super::{Controller, Limits, Obqac, ObqacGains};
 use crate::setup::{ControllerKind, ObqacConfig};
 

@@ -189,7 +189,9 @@ mod tests {
         let u = Control::new(0.0, 0.4, -0.4, 0.0);
         let out = rl.step(&input(State::new(0.0, f64::NAN, 0.0, 0.0), &reference, u));
         assert!(out.fallback && out.u.iter().all(|v| v.is_finite()));
-        assert!((out.u[1] - (0.4 - 0.25 * 0.05)).abs() < 1e-12 && (out.u[2] + 0.4 - 0.25 * 0.05).abs() < 1e-12);
+        assert!(
+            (out.u[1] - (0.4 - 0.25 * 0.05)).abs() < 1e-12 && (out.u[2] + 0.4 - 0.25 * 0.05).abs() < 1e-12
+        );
     }
 
     #[test]
@@ -197,6 +199,8 @@ mod tests {
         let cfg = RlConfig { policy: Some("/nonexistent/policy.toml".into()) };
         let e = cfg.load().unwrap_err().to_string();
         assert!(e.starts_with("RL policy /nonexistent/policy.toml: cannot be read"), "{e}");
-        assert!(RlConfig { policy: Some("".into()) }.validate().unwrap_err().to_string().contains("rl.policy"));
+        assert!(
+            RlConfig { policy: Some("".into()) }.validate().unwrap_err().to_string().contains("rl.policy")
+        );
     }
 }

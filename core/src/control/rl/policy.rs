@@ -246,19 +246,37 @@ impl PolicyFile {
             scaling: &'a Scaling,
             training: &'a TrainingSettings,
         }
-        let head = Head { format: &self.format, version: self.version, scaling: &self.scaling, training: &self.training };
+        let head = Head {
+            format: &self.format,
+            version: self.version,
+            scaling: &self.scaling,
+            training: &self.training,
+        };
         let mut out = String::from(
             "# obqac RL policy: the DDPG actor trained by `obqac train rl` (see README, \"The RL baseline\").\n",
         );
         out += &toml::to_string(&head).expect("plain values serialise");
         let a = &self.actor;
         let _ = write!(out, "\n[actor]\nhidden = [{}, {}, {}]\n", a.hidden[0], a.hidden[1], a.hidden[2]);
-        for (name, v) in
-            [("w1", &a.w1), ("b1", &a.b1), ("w2", &a.w2), ("b2", &a.b2), ("w3", &a.w3), ("b3", &a.b3), ("w4", &a.w4), ("b4", &a.b4)]
-        {
+        for (name, v) in [
+            ("w1", &a.w1),
+            ("b1", &a.b1),
+            ("w2", &a.w2),
+            ("b2", &a.b2),
+            ("w3", &a.w3),
+            ("b3", &a.b3),
+            ("w4", &a.w4),
+            ("b4", &a.b4),
+        ] {
             let _ = write!(out, "{name} = [");
             for (i, x) in v.iter().enumerate() {
-                let sep = if i == 0 { "" } else if i % 10 == 0 { ",\n  " } else { ", " };
+                let sep = if i == 0 {
+                    ""
+                } else if i % 10 == 0 {
+                    ",\n  "
+                } else {
+                    ", "
+                };
                 let _ = write!(out, "{sep}{x:?}");
             }
             out += "]\n";
@@ -335,7 +353,11 @@ impl Actor {
 
 /// `relu(W x + b)` for two inputs, with `W` given transposed; zero inputs (half of a ReLU layer's)
 /// are skipped.
-fn layer<const IN: usize>(wt: &[[f32; HIDDEN]; IN], b: &[f32; HIDDEN], x: &[[f32; IN]; 2]) -> [[f32; HIDDEN]; 2] {
+fn layer<const IN: usize>(
+    wt: &[[f32; HIDDEN]; IN],
+    b: &[f32; HIDDEN],
+    x: &[[f32; IN]; 2],
+) -> [[f32; HIDDEN]; 2] {
     let (mut y0, mut y1) = (*b, *b);
     for (i, row) in wt.iter().enumerate() {
         let (a0, a1) = (x[0][i], x[1][i]);
