@@ -1,5 +1,5 @@
 //! `obqac train rl` as a user runs it: a tiny training run (a few short episodes) through the real
-//! binary writes a policy file, a learning curve and its figure; the critic's loss falls; the
+//! binary writes a policy file, a learning curve and its figure; the actor's loss falls; the
 //! file round-trips and is reproduced from the seed; `obqac sim --controller rl` runs it; a bad
 //! policy file is refused with its name.
 
@@ -42,21 +42,23 @@ fn tiny_run(dir: &Path, seed: &str) -> PathBuf {
     out
 }
 
-/// The critic losses of the curve CSV, per episode (blank before learning starts).
-fn critic_losses(csv: &Path) -> Vec<f64> {
+/// The actor losses (`-mean Q(s, actor(s))`, what DDPG's actor minimises) of the curve CSV, per
+/// episode. The critic's TD loss is not expected to fall: its targets grow as it learns the
+/// returns (measured: 0.0008 to 0.25 over this run, 0.2 to 2 over the shipped one).
+fn actor_losses(csv: &Path) -> Vec<f64> {
     let text = std::fs::read_to_string(csv).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("episode,return,success,critic_loss,actor_loss,eval_success,eval_return"));
-    lines.filter_map(|l| l.split(',').nth(3).and_then(|v| v.parse().ok())).collect()
+    lines.filter_map(|l| l.split(',').nth(4).and_then(|v| v.parse().ok())).collect()
 }
 
 #[test]
 fn a_tiny_run_learns_writes_and_reproduces_its_policy() {
     let d = dir("tiny");
     let policy = tiny_run(&d, "5");
-    let losses = critic_losses(&d.join("policy.curve.csv"));
+    let losses = actor_losses(&d.join("policy.curve.csv"));
     assert_eq!(losses.len(), 6, "{losses:?}");
-    assert!(losses[5] < losses[0], "the critic's loss does not fall: {losses:?}");
+    assert!(losses[5] < losses[0] - 0.1, "the actor's loss does not fall: {losses:?}");
     assert!(d.join("learning_curve.png").is_file() && d.join("learning_curve.svg").is_file());
 
     let text = std::fs::read_to_string(&policy).unwrap();
