@@ -182,6 +182,14 @@ pub trait Observer {
 
 /// Trains.
 pub fn train(cfg: &TrainConfig, observer: &mut dyn Observer) -> Result<Outcome> {
+    if cfg.episodes == 0
+        || cfg.eval_every == 0
+        || cfg.learn_every == 0
+        || cfg.minibatch == 0
+        || cfg.buffer == 0
+    {
+        bail!("episodes, eval_every, learn_every, minibatch and buffer must all be at least 1");
+    }
     let scaling = cfg.scaling();
     let (mut init_rng, mut env_rng, mut noise_rng, mut batch_rng) =
         (stream(cfg.seed, 0), stream(cfg.seed, 1), stream(cfg.seed, 2), stream(cfg.seed, 3));
