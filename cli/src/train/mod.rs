@@ -218,7 +218,7 @@ pub fn train(cfg: &TrainConfig, observer: &mut dyn Observer) -> Result<Outcome> 
             row[OBS + 2..].copy_from_slice(&s2);
             replay.push(row);
             step_count += 1;
-            if replay.rows.len() >= cfg.minibatch && step_count % cfg.learn_every == 0 {
+            if replay.rows.len() >= cfg.minibatch && step_count.is_multiple_of(cfg.learn_every) {
                 losses.push(agent.update(&replay.sample(cfg.minibatch, &mut batch_rng))?);
                 actor = Actor::new(&agent.actor_weights()?, &scaling);
             }
@@ -233,7 +233,7 @@ pub fn train(cfg: &TrainConfig, observer: &mut dyn Observer) -> Result<Outcome> 
             if losses.is_empty() { f64::NAN } else { losses.iter().map(f).sum::<f64>() / losses.len() as f64 }
         };
         let last = episode == cfg.episodes;
-        let eval = (episode % cfg.eval_every == 0 || last).then(|| evaluate(cfg, &actor));
+        let eval = (episode.is_multiple_of(cfg.eval_every) || last).then(|| evaluate(cfg, &actor));
         if let Some((rate, _)) = eval {
             last_eval = rate;
             converged = if rate >= cfg.stop_success { converged + 1 } else { 0 };
