@@ -26,6 +26,10 @@ enum Command {
     Reach(cli::reach::ReachArgs),
     /// Run several controllers on the same random starts and print the paper's comparison.
     Compare(cli::compare::CompareArgs),
+    /// The physical limit of a scenario: the whole-run optimal control bound on Xi.
+    Bound(cli::bound::BoundArgs),
+    /// Search the braking law's parameters on a scenario and its limits.
+    Tune(cli::tune::TuneArgs),
     /// Operator commands to the running obqac-controller of a configuration.
     Ctl(cli::ctl::CtlArgs),
     /// Metrics, loop statistics and figures of an obqac-controller recording.
@@ -35,6 +39,10 @@ enum Command {
     /// Train a controller (the paper's RL baseline).
     #[command(subcommand)]
     Train(cli::train::TrainCommand),
+    /// Field-day checks: configuration, robot link, serial devices, iceoryx2, real time, systemd.
+    Doctor(cli::doctor::DoctorArgs),
+    /// Press buttons and move sticks on the fake Go1's simulated remote (simulation only).
+    FakeRemote(cli::fake_remote::FakeRemoteArgs),
     /// Configuration file tools.
     #[command(subcommand)]
     Config(ConfigCommand),
@@ -56,10 +64,14 @@ fn main() -> ExitCode {
         Command::Demo(a) => cli::demo::run(a),
         Command::Reach(a) => cli::reach::run(a),
         Command::Compare(a) => cli::compare::run(a),
+        Command::Bound(a) => cli::bound::run(a),
+        Command::Tune(a) => cli::tune::run(a),
         Command::Ctl(a) => cli::ctl::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::Replay(a) => cli::replay::run(a),
         Command::Train(c) => cli::train::run(c),
+        Command::Doctor(a) => cli::doctor::run(a),
+        Command::FakeRemote(a) => cli::fake_remote::run(a),
         Command::Config(ConfigCommand::Check(a)) => cli::config_check::run(a),
         Command::Config(ConfigCommand::Keys(a)) => cli::config_keys::run(a),
     };

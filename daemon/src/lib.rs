@@ -14,6 +14,8 @@ pub mod pose;
 pub mod prepared;
 pub mod recorder;
 pub mod reload;
+pub mod remote;
 pub mod runtime;
 pub mod state_machine;
 pub mod telemetry;
+pub mod view;

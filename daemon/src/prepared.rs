@@ -13,6 +13,7 @@ use obqac_ipc::config::{ConfigError, ConfigFile, IPC_KEYS, IpcConfig, check_rang
 
 use super::pose::PoseConfig;
 use super::recorder::{RECORDER_KEYS, RecorderConfig};
+use super::remote::{REMOTE_KEYS, RemoteConfig, RemoteRules};
 use super::state_machine::StateConfig;
 use obqac_core::control::{BuildError, Controller, ControllerSpec};
 use obqac_core::model::State;
@@ -44,6 +45,8 @@ pub struct DaemonConfig {
     pub recorder: RecorderConfig,
     /// `[gps] antenna_lever_arm_m` (forward, left, up), m.
     pub lever_arm_flu: [f64; 3],
+    /// `[remote]`.
+    pub remote: RemoteConfig,
 }
 
 /// Reads `[gps] antenna_lever_arm_m` (owned by the GPS driver's section) without its other keys.
@@ -71,6 +74,7 @@ impl DaemonConfig {
             setup: ControlSetup::from_file(file)?,
             recorder: file.section("recorder")?,
             lever_arm_flu: lever_arm(file)?,
+            remote: file.section("remote")?,
         })
     }
 
@@ -124,6 +128,7 @@ pub const DAEMON_SECTIONS: [&Keys; 10] = [
     &LQR_KEYS,
     &RL_KEYS,
     &RECORDER_KEYS,
+    &REMOTE_KEYS,
 ];
 
 /// `(section, key)` of every declared restart-only key of the daemon's sections.
@@ -159,6 +164,10 @@ pub struct Prepared {
     pub pose: PoseConfig,
     /// State-machine settings.
     pub state: StateConfig,
+    /// `[remote]` as bits.
+    pub remote: RemoteRules,
+    /// Freshness limit of the robot state (the remote block rides on it), ns.
+    pub robot_max_age_ns: u64,
 }
 
 fn ns(s: f64) -> u64 {
@@ -195,6 +204,8 @@ impl Prepared {
             max_stall_ns: ns(c.max_stall()),
             pose,
             state,
+            remote: cfg.remote.rules()?,
+            robot_max_age_ns: ns(c.robot_max_age_s),
             cfg,
         })
     }

@@ -40,7 +40,7 @@ pub struct CompareArgs {
     /// Seed of the random starts.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Comma-separated controllers: obqac, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N], rl
+    /// Comma-separated controllers: obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N], rl
     /// (N = horizon; without it the config's horizon).
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_CONTROLLERS)]
     pub controllers: Vec<ControllerToken>,
@@ -74,6 +74,30 @@ pub struct ControllerToken {
     pub horizon: Option<usize>,
     /// LQR output clamped onto the limits.
     pub saturate: bool,
+    /// OBQAC with the braking-aware law (`obqac-braking`), whatever `[obqac] law` says.
+    pub braking: bool,
+}
+
+impl ControllerToken {
+    /// The controller this entry names, from the experiment's configuration, with the entry's
+    /// overrides applied; built once to check it (errors name the entry).
+    pub fn spec(
+        &self,
+        exp: &Experiment,
+        setup: &obqac_core::sim::run::RunSetup<'_>,
+    ) -> anyhow::Result<ControllerSpec> {
+        let mut spec = exp
+            .spec(Some(self.kind), self.horizon)
+            .with_context(|| format!("controller `{}`", self.label))?;
+        if let ControllerSpec::Lqr(c) = &mut spec {
+            c.saturate |= self.saturate;
+        }
+        if let (ControllerSpec::Obqac(g), true) = (&mut spec, self.braking) {
+            g.law = obqac_core::control::ObqacLaw::Braking;
+        }
+        spec.build(setup.limits, setup.ts).with_context(|| format!("controller `{}`", self.label))?;
+        Ok(spec)
+    }
 }
 
 impl FromStr for ControllerToken {
@@ -88,8 +112,9 @@ impl FromStr for ControllerToken {
             }
             _ => (label.as_str(), None),
         };
+        let braking = base == "obqac-braking" && horizon.is_none();
         let (kind, saturate) = match base {
-            "obqac" if horizon.is_none() => (ControllerKind::Obqac, false),
+            "obqac" | "obqac-braking" if horizon.is_none() => (ControllerKind::Obqac, false),
             "nmpc" => (ControllerKind::Nmpc, false),
             "inmpc" => (ControllerKind::Inmpc, false),
             "lqr" => (ControllerKind::Lqr, false),
@@ -97,11 +122,11 @@ impl FromStr for ControllerToken {
             "rl" if horizon.is_none() => (ControllerKind::Rl, false),
             _ => {
                 return Err(format!(
-                    "unknown controller `{s}` (expected obqac, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N] or rl)"
+                    "unknown controller `{s}` (expected obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N] or rl)"
                 ));
             }
         };
-        Ok(Self { label: label.clone(), kind, horizon, saturate })
+        Ok(Self { label: label.clone(), kind, horizon, saturate, braking })
     }
 }
 
@@ -223,18 +248,7 @@ fn specs(args: &CompareArgs, exp: &Experiment) -> anyhow::Result<Vec<ControllerS
         bail!("--controllers is empty");
     }
     let setup = exp.run_setup();
-    args.controllers
-        .iter()
-        .map(|t| {
-            let mut spec =
-                exp.spec(Some(t.kind), t.horizon).with_context(|| format!("controller `{}`", t.label))?;
-            if let ControllerSpec::Lqr(c) = &mut spec {
-                c.saturate |= t.saturate;
-            }
-            spec.build(setup.limits, setup.ts).with_context(|| format!("controller `{}`", t.label))?;
-            Ok(spec)
-        })
-        .collect()
+    args.controllers.iter().map(|t| t.spec(exp, &setup)).collect()
 }
 
 fn thread_pool(jobs: Option<u64>) -> anyhow::Result<rayon::ThreadPool> {

@@ -1,10 +1,13 @@
 //! The `obqac` command-line tool: one module per subcommand.
 
+pub mod bound;
 pub mod compare;
 pub mod config_check;
 pub mod config_keys;
 pub mod ctl;
 pub mod demo;
+pub mod doctor;
+pub mod fake_remote;
 pub mod output;
 pub mod reach;
 pub mod replay;
@@ -12,6 +15,7 @@ pub mod report;
 pub mod sim;
 pub mod sweep;
 pub mod train;
+pub mod tune;
 
 use std::path::PathBuf;
 

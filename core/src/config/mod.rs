@@ -30,6 +30,8 @@ pub const SECTIONS: &[&str] = &[
     "fake_go1",
     "fake_sensors",
     "recorder",
+    "live",
+    "remote",
 ];
 
 /// Where the installed stack keeps its configuration.
