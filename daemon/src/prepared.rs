@@ -117,7 +117,7 @@ impl DaemonConfig {
 }
 
 /// The sections `obqac-controller` reads, as declared.
-pub const DAEMON_SECTIONS: [&Keys; 10] = [
+pub const DAEMON_SECTIONS: [&Keys; 11] = [
     &IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,

@@ -174,6 +174,7 @@ mod tests {
         ("nmpc", "horizon = 10"),
         ("inmpc", "horizon = 10"),
         ("lqr", "horizon = 10"),
+        ("rl", concat!("policy = \"", env!("CARGO_MANIFEST_DIR"), "/../core/policies/rl-ddpg.toml\"")),
         ("sim", "settle_s = 10.0"),
         ("gps", "baud = 57600"),
         ("imu", "baud = 115200"),
