@@ -36,6 +36,9 @@ enum Command {
     Report(cli::report::ReportArgs),
     /// Re-run a controller on a recording (bit-identical with the recorded controller).
     Replay(cli::replay::ReplayArgs),
+    /// Train a controller (the paper's RL baseline).
+    #[command(subcommand)]
+    Train(cli::train::TrainCommand),
     /// Field-day checks: configuration, robot link, serial devices, iceoryx2, real time, systemd.
     Doctor(cli::doctor::DoctorArgs),
     /// Press buttons and move sticks on the fake Go1's simulated remote (simulation only).
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
         Command::Ctl(a) => cli::ctl::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::Replay(a) => cli::replay::run(a),
+        Command::Train(c) => cli::train::run(c),
         Command::Doctor(a) => cli::doctor::run(a),
         Command::FakeRemote(a) => cli::fake_remote::run(a),
         Command::Config(ConfigCommand::Check(a)) => cli::config_check::run(a),

@@ -1,5 +1,6 @@
 //! Cost of one OBQAC step (closed form, Clarabel, and the braking-aware law with and without the
-//! intercept scan) on realistic inputs (the paper's simulated
+//! intercept scan) and of one RL-agent step (the shipped policy's actor, both axes) on realistic
+//! inputs (the paper's simulated
 //! experiment with 100 Monte Carlo trials is `cargo bench -p obqac --bench trials`).
 //!
 //! The step inputs are recorded from a closed-loop paper-sim run started 3 m from the lemniscate,
@@ -13,6 +14,7 @@ use obqac_core::control::obqac::SolverChoice;
 use obqac_core::control::obqac_braking::BrakingParams;
 use obqac_core::control::{Controller, Obqac, ObqacGains, ObqacLaw, StepInput};
 use obqac_core::model::{self, Control, State};
+use obqac_core::setup::ControllerKind;
 use obqac_core::sim::{Experiment, Scenario};
 use obqac_core::time::FrozenClock;
 
@@ -90,6 +92,25 @@ fn bench_step(c: &mut Criterion) {
         });
     }
     group.finish();
+    // The RL agent (target: median <= 2 us) on the same inputs.
+    let spec = exp.spec(Some(ControllerKind::Rl), None).expect("the shipped policy loads");
+    let setup = exp.run_setup();
+    let mut ctrl = spec.build(setup.limits, setup.ts).expect("the RL agent builds");
+    let mut i = 0;
+    c.bench_function("rl_step", |b| {
+        b.iter(|| {
+            let (k, q, u_prev) = inputs[i];
+            i = (i + 1) % inputs.len();
+            let input = StepInput {
+                q,
+                reference: exp.reference.window(k, 1),
+                u_prev,
+                clock: &FrozenClock,
+                deadline: None,
+            };
+            black_box(ctrl.step(black_box(&input)))
+        })
+    });
 }
 
 criterion_group!(benches, bench_step);

@@ -6,6 +6,7 @@ use obqac_core::config::schema::Keys;
 use obqac_core::control::lqr::LQR_KEYS;
 use obqac_core::control::mpc::inmpc::INMPC_KEYS;
 use obqac_core::control::mpc::nmpc::NMPC_KEYS;
+use obqac_core::control::rl::RL_KEYS;
 use obqac_core::path::PATH_KEYS;
 use obqac_core::setup::{CONTROLLER_KEYS, LIMITS_KEYS, OBQAC_KEYS};
 use obqac_ipc::config::{ConfigError, ConfigFile, IPC_KEYS, IpcConfig, check_range};
@@ -116,7 +117,7 @@ impl DaemonConfig {
 }
 
 /// The sections `obqac-controller` reads, as declared.
-pub const DAEMON_SECTIONS: [&Keys; 10] = [
+pub const DAEMON_SECTIONS: [&Keys; 11] = [
     &IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,
@@ -125,6 +126,7 @@ pub const DAEMON_SECTIONS: [&Keys; 10] = [
     &NMPC_KEYS,
     &INMPC_KEYS,
     &LQR_KEYS,
+    &RL_KEYS,
     &RECORDER_KEYS,
     &REMOTE_KEYS,
 ];

@@ -48,6 +48,8 @@ fn the_core_links_no_runtime_io_or_tooling_crate() {
             "mcap",
             "clap",
             "tokio",
+            "candle-core",
+            "candle-nn",
         ],
     );
 }
@@ -57,7 +59,18 @@ fn the_daemon_links_no_plotting_parallelism_driver_or_bridge_crate() {
     assert_none_of(
         "obqac-daemon",
         // The Foxglove SDK only for its message types: its WebSocket server (tokio) is obqac-live's.
-        &["plotters", "rayon", "indicatif", "obqac-sensors", "obqac-unitree", "obqac", "tokio", "obqac-live"],
+        &[
+            "plotters",
+            "rayon",
+            "indicatif",
+            "obqac-sensors",
+            "obqac-unitree",
+            "obqac",
+            "tokio",
+            "obqac-live",
+            "candle-core",
+            "candle-nn",
+        ],
     );
 }
 

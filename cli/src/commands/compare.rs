@@ -42,7 +42,7 @@ pub struct CompareArgs {
     /// Seed of the random starts.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Comma-separated controllers: obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N]
+    /// Comma-separated controllers: obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N], rl
     /// (N = horizon; without it the config's horizon).
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_CONTROLLERS)]
     pub controllers: Vec<ControllerToken>,
@@ -56,6 +56,10 @@ pub struct CompareArgs {
     /// folder.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Also run every controller from these start distances (m, comma-separated; ring starts,
+    /// random bearing and heading) and print the share of trials that end on the path.
+    #[arg(long, value_delimiter = ',', value_name = "D1,D2,...")]
+    pub start_distance: Vec<f64>,
     /// Worker threads (default: one per core). `--jobs 1` gives the cleanest compute timings.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
     pub jobs: Option<u64>,
@@ -121,9 +125,10 @@ impl FromStr for ControllerToken {
             "inmpc" => (ControllerKind::Inmpc, false),
             "lqr" => (ControllerKind::Lqr, false),
             "lqr-sat" => (ControllerKind::Lqr, true),
+            "rl" if horizon.is_none() => (ControllerKind::Rl, false),
             _ => {
                 return Err(format!(
-                    "unknown controller `{s}` (expected obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N] or lqr-sat[-N])"
+                    "unknown controller `{s}` (expected obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N] or rl)"
                 ));
             }
         };
@@ -199,6 +204,9 @@ pub struct CompareJson<'a> {
     /// With `--bound`: the bound row.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bound: Option<&'a CompareBound>,
+    /// The `--start-distance` sweep (absent without it).
+    #[serde(skip_serializing_if = "super::sweep::no_rows")]
+    pub start_distance_sweep: &'a [super::sweep::SweepRow],
 }
 
 /// Runs `obqac compare`.
@@ -208,13 +216,16 @@ pub fn run(args: &CompareArgs) -> Result<(), super::CliError> {
     let exp = experiment(args).map_err(usage)?;
     exp.check_size(args.trials).map_err(super::CliError::usage)?;
     let specs = specs(args, &exp).map_err(usage)?;
+    super::sweep::check(&args.start_distance).map_err(super::CliError::Usage)?;
     compare(args, &exp, &specs).map_err(super::CliError::Runtime)
 }
 
 /// Runs every controller on the same starts and prints the outcome.
 fn compare(args: &CompareArgs, exp: &Experiment, specs: &[ControllerSpec]) -> anyhow::Result<()> {
     let pool = thread_pool(args.jobs)?;
-    let bar = progress(args.trials as usize * (specs.len() + usize::from(args.bound)));
+    let bar = progress(
+        args.trials as usize * (specs.len() * (1 + args.start_distance.len()) + usize::from(args.bound)),
+    );
     let mut results = Vec::with_capacity(specs.len());
     // Trial 0 of every controller, kept for the figures.
     let mut first_runs = Vec::new();
@@ -239,11 +250,16 @@ fn compare(args: &CompareArgs, exp: &Experiment, specs: &[ControllerSpec]) -> an
     } else {
         None
     };
+    let labelled: Vec<(String, ControllerSpec)> =
+        args.controllers.iter().map(|t| t.label.clone()).zip(specs.iter().cloned()).collect();
+    let sweep = pool.install(|| {
+        super::sweep::run(exp, &labelled, &args.start_distance, args.trials as usize, args.seed, &bar)
+    })?;
     bar.finish_and_clear();
     if let Some(dir) = &args.plot {
         plot(dir, exp, &first_runs, &results)?;
     }
-    print(args, exp, &results, bound.as_ref())
+    print(args, exp, &results, bound.as_ref(), &sweep)
 }
 
 /// Keeps, per trial, the better of the run kept so far and this controller's run, as
@@ -407,6 +423,7 @@ fn print(
     exp: &Experiment,
     results: &[ControllerResult],
     bound: Option<&CompareBound>,
+    sweep: &[super::sweep::SweepRow],
 ) -> anyhow::Result<()> {
     let text = if args.json {
         let doc = CompareJson {
@@ -417,10 +434,12 @@ fn print(
             ts: exp.ts(),
             controllers: results,
             bound,
+            start_distance_sweep: sweep,
         };
         serde_json::to_string_pretty(&doc)? + "\n"
     } else {
-        report(args, exp, results, bound, if args.markdown { Style::Markdown } else { Style::Plain })
+        let style = if args.markdown { Style::Markdown } else { Style::Plain };
+        report(args, exp, results, bound, style) + &sweep_report(sweep, style)
     };
     emit(&text).context("writing to standard output")
 }
@@ -493,6 +512,20 @@ fn report(
     );
     out += &ratios(results);
     out
+}
+
+/// The `--start-distance` table (empty without the sweep).
+fn sweep_report(sweep: &[super::sweep::SweepRow], style: Style) -> String {
+    if sweep.is_empty() {
+        return String::new();
+    }
+    let (head, rows) = super::sweep::table(sweep);
+    let head: Vec<&str> = head.iter().map(String::as_str).collect();
+    format!(
+        "\ntrials on the path at the end (planar error <= {} m over the last quarter of the run), by start distance:\n{}",
+        super::sweep::ON_PATH_M,
+        render(&head, &rows, style)
+    )
 }
 
 fn main_row(r: &ControllerResult) -> Vec<String> {
@@ -667,6 +700,7 @@ mod tests {
             json: false,
             markdown: true,
             plot: None,
+            start_distance: vec![],
             jobs: Some(1),
             bound: false,
         };

@@ -13,6 +13,8 @@ pub mod reach;
 pub mod replay;
 pub mod report;
 pub mod sim;
+pub mod sweep;
+pub mod train;
 pub mod tune;
 
 use std::path::PathBuf;

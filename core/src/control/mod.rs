@@ -10,6 +10,7 @@ pub mod mpc;
 pub mod obqac;
 pub mod obqac_braking;
 pub mod qp;
+pub mod rl;
 
 use std::time::Duration;
 
