@@ -13,7 +13,7 @@ use super::pose::{self, Inputs, Pose};
 use super::prepared::Prepared;
 use super::remote::RemoteWatch;
 use super::state_machine::{Actions, StateMachine};
-use super::telemetry::{CycleRecord, Event, Histogram, RemoteAction, Shared, flags};
+use super::telemetry::{CycleRecord, Event, Histogram, RemoteAction, RemoteRecord, Shared, flags};
 use obqac_core::control::StepInput;
 use obqac_core::model::{Control, State, planar_distance, state_error, wrap_angle};
 use obqac_core::path::{Anchor, Reference};
@@ -157,6 +157,22 @@ struct RemoteCounts {
     takeovers: u32,
     refused: u32,
     invalid: u32,
+    /// Why the last takeover held.
+    last_takeover: obqac_ipc::remote::TakeoverCause,
+}
+
+impl RemoteCounts {
+    /// The counters as a cycle record keeps them.
+    fn record(&self) -> RemoteRecord {
+        RemoteRecord {
+            pauses: self.pauses,
+            resumes: self.resumes,
+            refused: self.refused,
+            takeovers: self.takeovers,
+            invalid: self.invalid,
+            last_takeover: self.last_takeover as u8,
+        }
+    }
 }
 
 impl Engine {
@@ -285,7 +301,12 @@ impl Engine {
         } else if seen.takeover && before == ControllerState::Tracking {
             self.sm.force_hold(ControllerStatus::HOLD_REMOTE_TAKEOVER);
             self.remote_counts.takeovers = self.remote_counts.takeovers.saturating_add(1);
-            let action = if seen.invalid { RemoteAction::Invalid } else { RemoteAction::Takeover };
+            let (action, cause) = if seen.invalid {
+                (RemoteAction::Invalid, obqac_ipc::remote::TakeoverCause::Implausible)
+            } else {
+                (RemoteAction::Takeover, obqac_ipc::remote::TakeoverCause::Stick)
+            };
+            self.remote_counts.last_takeover = cause;
             self.event(Event::Remote { cycle: self.cycle, action, outcome: accepted });
         } else if seen.resume {
             let (action, outcome) = if seen.sticks_out || self.stopping {
@@ -563,7 +584,8 @@ impl Engine {
             _pad: [0; 7],
             power_w,
             remote_buttons,
-            _pad2: [0; 2],
+            remote_last_takeover: rc.last_takeover as u8,
+            _pad2: 0,
             remote_pauses: rc.pauses,
             remote_resumes: rc.resumes,
             remote_takeovers: rc.takeovers,
@@ -598,6 +620,7 @@ impl Engine {
             gnss_sigma_enu: self.inputs.gnss.map_or([f64::NAN; 3], |f| f.sigma_enu),
             power_w,
             remote_buttons,
+            remote: rc.record(),
         };
         self.last_status = status;
         if missed {

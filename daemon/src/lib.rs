@@ -8,6 +8,7 @@
 //! ([`telemetry::Shared`]) and three bounded lock-free SPSC rings (records out, prepared
 //! configurations in, retired configurations out).
 
+pub mod driver_watch;
 pub mod engine;
 pub mod loop_timer;
 pub mod pose;

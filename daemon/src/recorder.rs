@@ -2,9 +2,11 @@
 //! schemas, optionally CSV beside them, with size-based rotation. Each file starts with the
 //! effective configuration as a `config` metadata record, so a file on its own can be reported and
 //! replayed. Beside the records it writes the live view's Foxglove channels ([`super::view`]: the
-//! poses, `/tf`, the path, the GNSS fix, command, errors, state, timing, input ages), built from the
-//! same cycle records, so a recording opens in Foxglove with the live view's layout. Runs on the
-//! non-RT thread only: the loop hands over its records as before and does no extra work.
+//! poses, `/tf`, the path, the GNSS fix, command, errors, state, timing, input ages, power, remote),
+//! built from the same cycle records, and the drivers channel, which the main thread takes from
+//! the drivers' own status ([`super::driver_watch`]), so a recording opens in Foxglove with the
+//! live view's layout. Runs on the non-RT thread only: the loop hands over its records as before
+//! and does no extra work.
 
 use obqac_ipc::config::schema::{Allowed, Apply, Keys, key};
 use std::collections::BTreeMap;
@@ -270,8 +272,13 @@ impl Recorder {
             mcap.add_channel(cycle_schema, CYCLE_TOPIC, "json", &none).map_err(mcap_err(&path))?;
         let event_channel =
             mcap.add_channel(event_schema, EVENT_TOPIC, "json", &none).map_err(mcap_err(&path))?;
+        // The schemas are written twice (before their channel's first message, and in the
+        // summary): counted towards the file's size with the records' framing.
+        let mut schema_bytes = 2 * (self::cycle_schema().len() + EVENT_SCHEMA.len() + 2 * 64) as u64;
         let mut view_channels = Vec::new();
-        for spec in view::channels().into_iter().filter(|s| s.topic != view::DRIVERS) {
+        for spec in view::channels() {
+            schema_bytes +=
+                2 * (spec.schema.name.len() + spec.schema.encoding.len() + spec.schema.data.len() + 64) as u64;
             let schema = mcap
                 .add_schema(&spec.schema.name, &spec.schema.encoding, &spec.schema.data)
                 .map_err(mcap_err(&path))?;
@@ -296,7 +303,7 @@ impl Recorder {
             view_channels,
             path_written: None,
             fix_seq: None,
-            bytes: 0,
+            bytes: schema_bytes,
             sequence: 0,
         });
         let (generation, toml) = self.config.clone();
@@ -420,7 +427,9 @@ impl Recorder {
         Ok(())
     }
 
-    fn view_message(&mut self, msg: &view::Message, log_time: u64) -> Result<(), RecorderError> {
+    /// Records one message of a view channel (the drivers channel comes this way: the cycle
+    /// records do not carry the drivers' status).
+    pub fn view_message(&mut self, msg: &view::Message, log_time: u64) -> Result<(), RecorderError> {
         self.message(|f| f.view_channel(msg.topic), log_time, &msg.data)
     }
 
@@ -543,6 +552,28 @@ pub fn read(path: &Path) -> Result<Recording, RecorderError> {
                 _ => {}
             },
             _ => {}
+        }
+    }
+    Ok(out)
+}
+
+/// The messages of one channel of a recording (log time, payload) in file order, e.g. a view
+/// channel such as [`view::DRIVERS`]; a file cut short is read up to the cut.
+pub fn read_channel(path: &Path, topic: &str) -> Result<Vec<(u64, Vec<u8>)>, RecorderError> {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    let reader =
+        mcap::read::LinearReader::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(mcap_err(path))?;
+    let mut ids = Vec::new();
+    let mut out = Vec::new();
+    for record in reader {
+        match record {
+            Ok(mcap::records::Record::Channel(c)) if c.topic == topic => ids.push(c.id),
+            Ok(mcap::records::Record::Message { header, data }) if ids.contains(&header.channel_id) => {
+                out.push((header.log_time, data.into_owned()));
+            }
+            Ok(_) => {}
+            Err(_) => break,
         }
     }
     Ok(out)
@@ -734,7 +765,7 @@ mod tests {
                 _ => {}
             }
         }
-        for spec in view::channels().into_iter().filter(|s| s.topic != view::DRIVERS) {
+        for spec in view::channels() {
             let (_, schema_id, encoding) =
                 topics.values().find(|(t, ..)| t == spec.topic).unwrap_or_else(|| panic!("{}", spec.topic));
             assert_eq!(encoding, &spec.encoding);
@@ -751,6 +782,51 @@ mod tests {
         assert_eq!(count[CYCLE_TOPIC], 10);
         // report and replay read the cycle records as before
         assert_eq!(read(&r.files()[0]).unwrap().cycles.len(), 10);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_drivers_channel_is_recorded_beside_the_cycles() {
+        let dir = tmp("drivers");
+        let cfg = RecorderConfig { dir: dir.clone(), ..RecorderConfig::default() };
+        let mut r = Recorder::create(&cfg, "run", 1, "cfg").unwrap();
+        let now = 10_000_000_000;
+        let gnss = obqac_ipc::DriverStatus {
+            t_ns: now - 500_000_000,
+            seq: 7,
+            frames_ok: 120,
+            port_open: 1,
+            ..Default::default()
+        };
+        let fix = obqac_ipc::GnssFix { t_rx_ns: now - 20_000_000, quality: 4, sats: 17, ..Default::default() };
+        let mut drivers = view::Drivers { gnss: Some(gnss), fix: Some(fix), ..Default::default() };
+        drivers.robot_seen(obqac_ipc::RobotState { seq: 3, packets_received: 99, ..Default::default() }, now);
+        r.cycle(&record(0)).unwrap();
+        r.view_message(&view::drivers_message(&drivers, now), now).unwrap();
+        // 4 s later the GNSS driver's status is stale: not alive.
+        r.view_message(&view::drivers_message(&drivers, now + 4_000_000_000), now + 4_000_000_000).unwrap();
+        r.close().unwrap();
+        let got: Vec<(u64, serde_json::Value)> = read_channel(&r.files()[0], view::DRIVERS)
+            .unwrap()
+            .into_iter()
+            .map(|(t, data)| (t, serde_json::from_slice(&data).unwrap()))
+            .collect();
+        assert_eq!(got.len(), 2);
+        let (t, d) = &got[0];
+        assert_eq!(*t, now);
+        assert_eq!(d["gnss"]["alive"], true);
+        assert_eq!(d["gnss"]["port_open"], 1);
+        assert_eq!(d["gnss"]["frames_ok"], 120);
+        assert_eq!(d["gnss"]["fix_quality"], 4);
+        assert_eq!(d["gnss"]["fix_sats"], 17);
+        assert!((d["gnss"]["status_age_s"].as_f64().unwrap() - 0.5).abs() < 1e-9);
+        assert_eq!(d["imu"], serde_json::Value::Null, "no IMU status seen");
+        assert_eq!(d["robot"]["alive"], true);
+        assert_eq!(d["robot"]["packets_received"], 99);
+        assert_eq!(got[1].1["gnss"]["alive"], false);
+        assert_eq!(got[1].1["robot"]["alive"], false);
+        // report and replay read the cycle records as before
+        assert_eq!(read(&r.files()[0]).unwrap().cycles.len(), 1);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

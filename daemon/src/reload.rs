@@ -8,6 +8,7 @@ use std::sync::atomic::Ordering;
 
 use obqac_ipc::{ConfigFile, ControllerState, ControllerStatus, RecorderState};
 
+use super::driver_watch::DriverWatch;
 use super::prepared::{DaemonConfig, PrepareError, Prepared};
 use super::recorder::{EventRecord, Recorder};
 use super::telemetry::{Event, RemoteAction, Shared, Telemetry};
@@ -77,7 +78,21 @@ pub struct Supervisor {
     last_flush_ns: u64,
     last_cycle_t_ns: u64,
     pool_fallbacks: u64,
+    /// The drivers' status for the recording's drivers channel (None: not watched).
+    drivers: Option<RecordedDrivers>,
 }
+
+/// The drivers watched for the recording: their subscribers, their node (dropped after them),
+/// and what was last written (when, and the liveness bits then).
+struct RecordedDrivers {
+    watch: DriverWatch,
+    _node: iceoryx2::node::Node<obqac_ipc::services::Svc>,
+    written: Option<(u64, u8)>,
+}
+
+/// The recording's drivers channel is written this often, and at once when a driver's liveness,
+/// port or link changes, ns.
+pub const DRIVERS_RECORD_EVERY_NS: u64 = 1_000_000_000;
 
 impl Supervisor {
     /// The supervisor of a loop started with `running` (generation 1). `recorder` is the
@@ -120,6 +135,38 @@ impl Supervisor {
             last_flush_ns: 0,
             last_cycle_t_ns: 0,
             pool_fallbacks: 0,
+            drivers: None,
+        }
+    }
+
+    /// Subscribes (on a node of its own, on this thread) to the drivers' status, the GNSS fix and
+    /// the robot state of `ipc`'s stack, so the recording gets its drivers channel. Without a
+    /// recorder there is nothing to do; a failure is logged and recording goes on without it.
+    pub fn watch_drivers(&mut self, ipc: &obqac_ipc::IpcConfig) {
+        if self.recorder.is_none() {
+            return;
+        }
+        let opened = obqac_ipc::create_node(ipc, "obqac_controller_recorder")
+            .and_then(|node| DriverWatch::new(&node).map(|watch| (node, watch)));
+        match opened {
+            Ok((node, watch)) => self.drivers = Some(RecordedDrivers { watch, _node: node, written: None }),
+            Err(e) => tracing::warn!("recorder: cannot watch the drivers ({e}); recording without them"),
+        }
+    }
+
+    /// Writes the drivers channel when it is due.
+    fn record_drivers(&mut self, now_ns: u64) {
+        let (Some(d), Some(rec)) = (self.drivers.as_mut(), self.recorder.as_mut()) else { return };
+        d.watch.poll(now_ns);
+        let live = d.watch.drivers().liveness(now_ns);
+        let due = d.written.is_none_or(|(t, l)| now_ns.saturating_sub(t) >= DRIVERS_RECORD_EVERY_NS || l != live);
+        if !due {
+            return;
+        }
+        d.written = Some((now_ns, live));
+        let msg = super::view::drivers_message(d.watch.drivers(), now_ns);
+        if let Err(e) = rec.view_message(&msg, now_ns) {
+            self.recorder_failed(&e);
         }
     }
 
@@ -219,6 +266,7 @@ impl Supervisor {
         self.ack_pending();
         self.hand_over();
         let now = obqac_ipc::mono_ns();
+        self.record_drivers(now);
         if now.saturating_sub(self.last_flush_ns) > 1_000_000_000 {
             self.last_flush_ns = now;
             if let Some(rec) = self.recorder.as_mut()

@@ -103,6 +103,28 @@ pub struct CycleRecord {
     /// Remote button bits of the newest fresh robot state.
     #[serde(default)]
     pub remote_buttons: u16,
+    /// What the remote did since start (zeros in recordings made before it was recorded).
+    #[serde(default)]
+    pub remote: RemoteRecord,
+}
+
+/// The remote's counters since start and the cause of its last takeover, as in the status
+/// (`ControllerStatus::remote_*`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RemoteRecord {
+    /// Pauses from the pause combination.
+    pub pauses: u32,
+    /// Accepted resumes from the resume combination.
+    pub resumes: u32,
+    /// Refused resumes.
+    pub refused: u32,
+    /// Takeover holds (a stick, or an implausible block, while tracking).
+    pub takeovers: u32,
+    /// Implausible remote blocks seen.
+    pub invalid: u32,
+    /// [`obqac_ipc::remote::TakeoverCause`] of the last takeover, as a byte.
+    pub last_takeover: u8,
 }
 
 fn nan3() -> [f64; 3] {

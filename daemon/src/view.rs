@@ -16,7 +16,8 @@ use obqac_core::path::Reference;
 use obqac_ipc::{ControllerState, ControllerStatus, DriverStatus, GnssFix, NEVER, RobotState};
 use serde_json::{Value, json};
 
-use super::telemetry::{CycleRecord, flags};
+use super::telemetry::{CycleRecord, RemoteRecord, flags};
+use obqac_ipc::remote::TakeoverCause;
 
 /// The world frame (ENU about the datum).
 pub const MAP_FRAME: &str = "map";
@@ -43,8 +44,12 @@ pub const CONTROLLER: &str = "/obqac/controller";
 pub const TIMING: &str = "/obqac/timing";
 /// Ages of the GNSS fix, IMU sample and robot state (JSON).
 pub const INPUT_AGES: &str = "/obqac/input_ages";
-/// Each driver's status and the robot link (JSON; live view only: the recorder does not see them).
+/// Each driver's status and the bridge's robot link (JSON).
 pub const DRIVERS: &str = "/obqac/drivers";
+/// The electrical power the robot draws, W (JSON).
+pub const POWER: &str = "/obqac/power";
+/// The remote's counters, the cause of its last takeover and its hold now (JSON).
+pub const REMOTE: &str = "/obqac/remote";
 
 /// Schema of a channel, as both the WebSocket server and the MCAP writer take it.
 #[derive(Debug, Clone)]
@@ -78,19 +83,10 @@ pub fn channels() -> Vec<ChannelSpec> {
     controller["state"] = json!({"type": "string"});
     controller["hold"] = json!({"type": "boolean"});
     controller["hold_cause_names"] = json!({"type": "array", "items": {"type": "string"}});
-    let mut drivers = serde_json::Map::new();
-    for d in ["gnss", "imu"] {
-        drivers.insert(
-            d.into(),
-            json!({"type": ["object", "null"], "properties": numbers(&[
-                "port_open", "bytes_per_s", "frames_ok", "frames_bad", "last_valid_age_s", "reopen_count"])}),
-        );
-    }
-    drivers.insert(
-        "robot".into(),
-        json!({"type": ["object", "null"], "properties": numbers(&[
-            "link_lost", "last_rx_age_s", "packets_received", "crc_errors", "battery_soc", "mode"])}),
-    );
+    let mut remote = numbers(&["pauses", "resumes", "refused", "takeovers", "implausible", "buttons_bits"]);
+    remote["last_takeover"] = json!({"type": "string"});
+    remote["buttons"] = json!({"type": "string"});
+    remote["hold"] = json!({"type": ["string", "null"]});
     vec![
         builtin::<PoseInFrame>(POSE),
         builtin::<PoseInFrame>(REFERENCE),
@@ -110,8 +106,48 @@ pub fn channels() -> Vec<ChannelSpec> {
             numbers(&["lateness_ms", "compute_ms", "overruns", "missed_cycles"]),
         ),
         json_spec(INPUT_AGES, "obqac.InputAges", numbers(&["gnss_s", "imu_s", "robot_s"])),
-        json_spec(DRIVERS, "obqac.Drivers", Value::Object(drivers)),
+        json_spec(DRIVERS, "obqac.Drivers", drivers_schema()),
+        json_spec(POWER, "obqac.Power", numbers(&["power_w"])),
+        json_spec(REMOTE, "obqac.Remote", remote),
     ]
+}
+
+/// Fields of each entry of the drivers channel (besides `alive`, a boolean).
+const SERIAL_DRIVER_FIELDS: [&str; 8] = [
+    "status_age_s",
+    "port_open",
+    "bytes_per_s",
+    "frames_ok",
+    "frames_bad",
+    "last_valid_age_s",
+    "reopen_count",
+    "status_seq",
+];
+const FIX_FIELDS: [&str; 5] = ["fix_quality", "fix_sats", "fix_hdop", "fix_age_s", "fix_position_valid"];
+const ROBOT_FIELDS: [&str; 13] = [
+    "seen_age_s",
+    "link_lost",
+    "last_rx_age_s",
+    "packets_sent",
+    "packets_received",
+    "crc_errors",
+    "malformed",
+    "wrong_source_drops",
+    "battery_soc",
+    "mode",
+    "gait_type",
+    "crc_form",
+    "seq",
+];
+
+fn drivers_schema() -> Value {
+    let entry = |fields: &[&str]| {
+        let mut p = numbers(fields);
+        p["alive"] = json!({"type": "boolean"});
+        json!({"type": ["object", "null"], "properties": p})
+    };
+    let gnss: Vec<&str> = SERIAL_DRIVER_FIELDS.iter().chain(FIX_FIELDS.iter()).copied().collect();
+    json!({"gnss": entry(&gnss), "imu": entry(&SERIAL_DRIVER_FIELDS), "robot": entry(&ROBOT_FIELDS)})
 }
 
 /// One encoded message of a channel.
@@ -189,6 +225,12 @@ pub struct CycleView {
     pub missed_cycles: u64,
     /// Ages of the GNSS fix, IMU sample, robot state, ns.
     pub input_age_ns: [u64; 3],
+    /// Electrical power drawn from the battery, W (NaN: no fresh robot state).
+    pub power_w: f64,
+    /// Remote button bits of the newest fresh robot state.
+    pub remote_buttons: u16,
+    /// What the remote did since start.
+    pub remote: RemoteRecord,
 }
 
 impl From<&ControllerStatus> for CycleView {
@@ -212,6 +254,16 @@ impl From<&ControllerStatus> for CycleView {
             overruns: s.overruns,
             missed_cycles: s.missed_cycles,
             input_age_ns: s.input_age_ns,
+            power_w: s.power_w,
+            remote_buttons: s.remote_buttons,
+            remote: RemoteRecord {
+                pauses: s.remote_pauses,
+                resumes: s.remote_resumes,
+                refused: s.remote_refused,
+                takeovers: s.remote_takeovers,
+                invalid: s.remote_invalid,
+                last_takeover: s.remote_last_takeover,
+            },
         }
     }
 }
@@ -238,6 +290,9 @@ impl From<&CycleRecord> for CycleView {
             overruns: r.overruns,
             missed_cycles: r.missed_cycles,
             input_age_ns: r.input_age_ns,
+            power_w: r.power_w,
+            remote_buttons: r.remote_buttons,
+            remote: r.remote,
         }
     }
 }
@@ -302,7 +357,33 @@ pub fn cycle_messages(v: &CycleView, stamp_ns: u64) -> Vec<Message> {
     ));
     let [g, i, r] = v.input_age_ns.map(age_s);
     out.push(json_msg(INPUT_AGES, &json!({"gnss_s": g, "imu_s": i, "robot_s": r})));
+    out.push(json_msg(POWER, &json!({"power_w": v.power_w})));
+    out.push(remote_message(v));
     out
+}
+
+/// The remote's counters, the cause of its last takeover, its buttons now and the remote hold
+/// cause now (`remote_pause`, `remote_takeover`, or null).
+fn remote_message(v: &CycleView) -> Message {
+    let rc = &v.remote;
+    let hold = hold_cause_names(
+        v.hold_causes & (ControllerStatus::HOLD_REMOTE_PAUSE | ControllerStatus::HOLD_REMOTE_TAKEOVER),
+    )
+    .join("+");
+    json_msg(
+        REMOTE,
+        &json!({
+            "pauses": rc.pauses,
+            "resumes": rc.resumes,
+            "refused": rc.refused,
+            "takeovers": rc.takeovers,
+            "implausible": rc.invalid,
+            "last_takeover": TakeoverCause::from_u8(rc.last_takeover).name(),
+            "buttons": obqac_ipc::remote::combo_name(v.remote_buttons),
+            "buttons_bits": v.remote_buttons,
+            "hold": (!hold.is_empty()).then_some(hold),
+        }),
+    )
 }
 
 /// The GNSS fix as a `LocationFix` (covariance from the GST sigmas when the receiver sent them);
@@ -334,35 +415,106 @@ pub fn fix_message(fix: &GnssFix, stamp_ns: u64) -> Option<Message> {
     ))
 }
 
-/// Each driver's status and the robot link, as far as they are known.
-pub fn drivers_message(
-    gnss: Option<&DriverStatus>,
-    imu: Option<&DriverStatus>,
-    robot: Option<&RobotState>,
-) -> Message {
-    let driver = |d: Option<&DriverStatus>| {
-        d.map(|d| {
+/// A GNSS or IMU driver counts as alive while its status (published about once a second) is
+/// at most this old, ns.
+pub const DRIVER_ALIVE_NS: u64 = 3_000_000_000;
+/// The bridge counts as alive while a new robot state (published for every HighState and at least
+/// every 20 ms without one) arrived at most this long ago, ns.
+pub const BRIDGE_ALIVE_NS: u64 = 1_000_000_000;
+
+/// The newest sample of each driver and the bridge, and when each was seen (monotonic ns), for
+/// the drivers channel. Plain data: the live view and the recorder fill it from their own
+/// subscribers.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Drivers {
+    /// `obqac-gps`'s status.
+    pub gnss: Option<DriverStatus>,
+    /// `obqac-imu`'s status.
+    pub imu: Option<DriverStatus>,
+    /// The newest GNSS fix.
+    pub fix: Option<GnssFix>,
+    /// The bridge's newest robot state and when it was taken (the sample carries no publish time).
+    pub robot: Option<(RobotState, u64)>,
+}
+
+impl Drivers {
+    /// Keeps `r` as the newest robot state, seen at `now_ns` when it is a new one.
+    pub fn robot_seen(&mut self, r: RobotState, now_ns: u64) {
+        let seen = match self.robot {
+            Some((old, at)) if old.seq == r.seq => at,
+            _ => now_ns,
+        };
+        self.robot = Some((r, seen));
+    }
+
+    /// Which of the GNSS driver, the IMU driver and the bridge are alive at `now_ns` (bits 0, 1, 2),
+    /// with their port and link state (bits 3, 4, 5): changes of this are worth a message at once.
+    pub fn liveness(&self, now_ns: u64) -> u8 {
+        let d = |s: Option<&DriverStatus>| s.map_or((false, false), |s| (driver_alive(s, now_ns), s.port_open != 0));
+        let (g, gp) = d(self.gnss.as_ref());
+        let (i, ip) = d(self.imu.as_ref());
+        let (r, rl) = self.robot.map_or((false, false), |(r, at)| (bridge_alive(at, now_ns), r.link_lost == 0));
+        [g, i, r, gp, ip, rl].iter().enumerate().fold(0, |acc, (k, b)| acc | (u8::from(*b) << k))
+    }
+}
+
+fn driver_alive(s: &DriverStatus, now_ns: u64) -> bool {
+    s.t_ns != 0 && now_ns.saturating_sub(s.t_ns) <= DRIVER_ALIVE_NS
+}
+
+fn bridge_alive(seen_ns: u64, now_ns: u64) -> bool {
+    now_ns.saturating_sub(seen_ns) <= BRIDGE_ALIVE_NS
+}
+
+fn since_s(t_ns: u64, now_ns: u64) -> Option<f64> {
+    (t_ns != 0).then(|| now_ns.saturating_sub(t_ns) as f64 * 1e-9)
+}
+
+/// Each driver's status and the bridge's robot link as far as they are known at `now_ns`
+/// (monotonic): alive, ages, counters, the GNSS fix quality.
+pub fn drivers_message(d: &Drivers, now_ns: u64) -> Message {
+    let driver = |s: Option<&DriverStatus>| {
+        s.map(|s| {
             json!({
-                "port_open": d.port_open,
-                "bytes_per_s": d.bytes_per_s,
-                "frames_ok": d.frames_ok,
-                "frames_bad": d.frames_bad,
-                "last_valid_age_s": age_s(d.last_valid_age_ns),
-                "reopen_count": d.reopen_count,
+                "alive": driver_alive(s, now_ns),
+                "status_age_s": since_s(s.t_ns, now_ns),
+                "status_seq": s.seq,
+                "port_open": s.port_open,
+                "bytes_per_s": s.bytes_per_s,
+                "frames_ok": s.frames_ok,
+                "frames_bad": s.frames_bad,
+                "last_valid_age_s": age_s(s.last_valid_age_ns),
+                "reopen_count": s.reopen_count,
             })
         })
     };
-    let robot = robot.map(|r| {
+    let mut gnss = driver(d.gnss.as_ref());
+    if let (Some(Value::Object(g)), Some(f)) = (gnss.as_mut(), d.fix.as_ref()) {
+        g.insert("fix_quality".into(), json!(f.quality));
+        g.insert("fix_sats".into(), json!(f.sats));
+        g.insert("fix_hdop".into(), json!(f.hdop));
+        g.insert("fix_age_s".into(), json!(since_s(f.t_rx_ns, now_ns)));
+        g.insert("fix_position_valid".into(), json!(u8::from(f.position_valid())));
+    }
+    let robot = d.robot.map(|(r, seen)| {
         json!({
+            "alive": bridge_alive(seen, now_ns),
+            "seen_age_s": since_s(seen, now_ns),
+            "seq": r.seq,
             "link_lost": r.link_lost,
             "last_rx_age_s": age_s(r.last_rx_age_ns),
+            "packets_sent": r.packets_sent,
             "packets_received": r.packets_received,
             "crc_errors": r.crc_errors,
+            "malformed": r.malformed,
+            "wrong_source_drops": r.wrong_source_drops,
             "battery_soc": r.battery_soc,
             "mode": r.mode,
+            "gait_type": r.gait_type,
+            "crc_form": r.crc_form,
         })
     });
-    json_msg(DRIVERS, &json!({"gnss": driver(gnss), "imu": driver(imu), "robot": robot}))
+    json_msg(DRIVERS, &json!({"gnss": gnss, "imu": driver(d.imu.as_ref()), "robot": robot}))
 }
 
 /// At most this many points in the path's line strip (a long reference is thinned evenly).
@@ -479,6 +631,41 @@ mod tests {
         assert!(msgs.iter().all(|m| m.topic != POSE && m.topic != TF));
         let e = msgs.iter().find(|m| m.topic == ERRORS).unwrap();
         assert_eq!(serde_json::from_slice::<Value>(&e.data).unwrap()["d_s"], Value::Null);
+    }
+
+    #[test]
+    fn the_remote_and_the_power_come_from_the_status() {
+        let status = ControllerStatus {
+            power_w: 55.5,
+            remote_pauses: 2,
+            remote_resumes: 1,
+            remote_refused: 3,
+            remote_takeovers: 4,
+            remote_invalid: 5,
+            remote_last_takeover: TakeoverCause::Stick as u8,
+            remote_buttons: obqac_ipc::remote::Buttons::L1 | obqac_ipc::remote::Buttons::X,
+            state: ControllerState::Hold as u8,
+            hold_causes: ControllerStatus::HOLD_REMOTE_PAUSE | ControllerStatus::HOLD_IMU,
+            ..Default::default()
+        };
+        let msgs = cycle_messages(&(&status).into(), 0);
+        let json = |topic| {
+            serde_json::from_slice::<Value>(&msgs.iter().find(|m| m.topic == topic).unwrap().data).unwrap()
+        };
+        assert_eq!(json(POWER)["power_w"], 55.5);
+        let r = json(REMOTE);
+        assert_eq!(
+            [&r["pauses"], &r["resumes"], &r["refused"], &r["takeovers"], &r["implausible"]],
+            [2, 1, 3, 4, 5]
+        );
+        assert_eq!(r["last_takeover"], "stick");
+        assert_eq!(r["buttons"], "L1+X");
+        assert_eq!(r["hold"], "remote_pause", "only the remote's own hold causes");
+        let idle = cycle_messages(&(&ControllerStatus { power_w: f64::NAN, ..Default::default() }).into(), 0);
+        let r: Value = serde_json::from_slice(&idle.iter().find(|m| m.topic == REMOTE).unwrap().data).unwrap();
+        assert_eq!((&r["hold"], &r["last_takeover"]), (&Value::Null, &Value::from("none")));
+        let p: Value = serde_json::from_slice(&idle.iter().find(|m| m.topic == POWER).unwrap().data).unwrap();
+        assert_eq!(p["power_w"], Value::Null);
     }
 
     #[test]

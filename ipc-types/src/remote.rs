@@ -148,6 +148,39 @@ pub fn stick_plausible(v: f32) -> bool {
     v.is_finite() && v.abs() <= 1.01
 }
 
+/// Why a remote takeover held the controller (in `ControllerStatus::remote_last_takeover`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum TakeoverCause {
+    /// No takeover since start.
+    #[default]
+    None = 0,
+    /// A stick beyond `remote.stick_deadband` while tracking.
+    Stick = 1,
+    /// An implausible remote block (a stick not finite or beyond 1) while tracking.
+    Implausible = 2,
+}
+
+impl TakeoverCause {
+    /// Decodes the byte form (unknown bytes read as [`Self::None`]).
+    pub fn from_u8(b: u8) -> Self {
+        match b {
+            1 => Self::Stick,
+            2 => Self::Implausible,
+            _ => Self::None,
+        }
+    }
+
+    /// Lower-case name (`none`, `stick`, `implausible_block`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Stick => "stick",
+            Self::Implausible => "implausible_block",
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -178,6 +211,15 @@ mod tests {
         assert_eq!(parse_combo("START"), Err(ComboError::ClashesWithUnitree("L2+START")));
         assert_eq!(parse_combo("L1+L2"), Err(ComboError::ClashesWithUnitree("L1+L2+START")));
         assert!(parse_combo("L1+X").is_ok() && parse_combo("L1+Y").is_ok());
+    }
+
+    #[test]
+    fn takeover_causes_round_trip_through_their_byte() {
+        for c in [TakeoverCause::None, TakeoverCause::Stick, TakeoverCause::Implausible] {
+            assert_eq!(TakeoverCause::from_u8(c as u8), c);
+        }
+        assert_eq!(TakeoverCause::from_u8(200), TakeoverCause::None);
+        assert_eq!(TakeoverCause::Implausible.name(), "implausible_block");
     }
 
     #[test]

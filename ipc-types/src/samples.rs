@@ -426,8 +426,10 @@ pub struct ControllerStatus {
     pub power_w: f64,
     /// Remote button bits of the newest fresh robot state (0 when none).
     pub remote_buttons: u16,
+    /// Why the last remote takeover held ([`crate::remote::TakeoverCause`] as a byte; 0: none yet).
+    pub remote_last_takeover: u8,
     /// Padding, always zero.
-    pub _pad2: [u8; 2],
+    pub _pad2: u8,
     /// Pauses from the remote's pause combination since start.
     pub remote_pauses: u32,
     /// Resumes from the remote's resume combination that were accepted.

@@ -12,11 +12,9 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use foxglove::{Context, PartialMetadata, RawChannel, WebSocketServerHandle};
 use obqac_core::path::{Anchor, Reference};
 use obqac_daemon::view::{self, CycleView, Message};
-use obqac_ipc::services::{CONTROLLER_STATUS, GNSS_FIX, GNSS_STATUS, IMU_STATUS, ROBOT_STATE, Svc};
-use obqac_ipc::{
-    ConfigFile, ControllerStatus, DriverStatus, GnssFix, IpcConfig, RobotState, TopicSubscriber, create_node,
-    mono_ns,
-};
+use obqac_daemon::driver_watch::DriverWatch;
+use obqac_ipc::services::{CONTROLLER_STATUS, Svc};
+use obqac_ipc::{ConfigFile, ControllerStatus, IpcConfig, TopicSubscriber, create_node, mono_ns};
 
 use crate::config::LiveConfig;
 
@@ -48,10 +46,7 @@ pub enum LiveError {
 /// The stack's samples the view subscribes to.
 struct Inputs {
     status: TopicSubscriber<ControllerStatus>,
-    fix: TopicSubscriber<GnssFix>,
-    gnss_status: TopicSubscriber<DriverStatus>,
-    imu_status: TopicSubscriber<DriverStatus>,
-    robot: TopicSubscriber<RobotState>,
+    drivers: DriverWatch,
     _node: iceoryx2::node::Node<Svc>,
 }
 
@@ -60,10 +55,7 @@ impl Inputs {
         let node = create_node(ipc, "obqac_live")?;
         Ok(Self {
             status: TopicSubscriber::new(&node, CONTROLLER_STATUS)?,
-            fix: TopicSubscriber::new(&node, GNSS_FIX)?,
-            gnss_status: TopicSubscriber::new(&node, GNSS_STATUS)?,
-            imu_status: TopicSubscriber::new(&node, IMU_STATUS)?,
-            robot: TopicSubscriber::new(&node, ROBOT_STATE)?,
+            drivers: DriverWatch::new(&node)?,
             _node: node,
         })
     }
@@ -84,11 +76,8 @@ pub struct Live {
     channels: Vec<Arc<RawChannel>>,
     server: WebSocketServerHandle,
     path: Option<PathSource>,
-    /// Newest of each input, kept so every tick can send the drivers' state.
+    /// The newest status (the path's anchor comes from it).
     status: Option<ControllerStatus>,
-    gnss_status: Option<DriverStatus>,
-    imu_status: Option<DriverStatus>,
-    robot: Option<RobotState>,
     last_cycle: Option<u64>,
     last_fix: Option<u64>,
     last_path: Option<(Instant, [u64; 4])>,
@@ -139,9 +128,6 @@ impl Live {
             server,
             path,
             status: None,
-            gnss_status: None,
-            imu_status: None,
-            robot: None,
             last_cycle: None,
             last_fix: None,
             last_path: None,
@@ -167,21 +153,12 @@ impl Live {
 
     /// One tick: takes the newest samples and sends what is new.
     pub fn tick(&mut self) {
-        let i = &self.inputs;
-        if let Ok(Some(s)) = i.status.latest() {
+        if let Ok(Some(s)) = self.inputs.status.latest() {
             self.status = Some(s);
         }
-        if let Ok(Some(s)) = i.gnss_status.latest() {
-            self.gnss_status = Some(s);
-        }
-        if let Ok(Some(s)) = i.imu_status.latest() {
-            self.imu_status = Some(s);
-        }
-        if let Ok(Some(s)) = i.robot.latest() {
-            self.robot = Some(s);
-        }
-        let fix = i.fix.latest().ok().flatten();
-        let now = unix_ns(mono_ns());
+        let mono = mono_ns();
+        let fix = self.inputs.drivers.poll(mono);
+        let now = unix_ns(mono);
         if let Some(s) = self.status
             && self.last_cycle != Some(s.cycle)
         {
@@ -200,8 +177,7 @@ impl Live {
                 self.log(&m, stamp);
             }
         }
-        let drivers =
-            view::drivers_message(self.gnss_status.as_ref(), self.imu_status.as_ref(), self.robot.as_ref());
+        let drivers = view::drivers_message(self.inputs.drivers.drivers(), mono);
         self.log(&drivers, now);
         self.send_path(now);
     }

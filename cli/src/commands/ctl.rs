@@ -125,11 +125,12 @@ pub fn power_text(w: f64) -> String {
 /// What the remote did since start, and which buttons it holds now.
 pub fn remote_text(s: &obqac_ipc::ControllerStatus) -> String {
     format!(
-        "{} pauses, {} resumes ({} refused), {} takeovers, {} implausible blocks; buttons now {}",
+        "{} pauses, {} resumes ({} refused), {} takeovers (last: {}), {} implausible blocks; buttons now {}",
         s.remote_pauses,
         s.remote_resumes,
         s.remote_refused,
         s.remote_takeovers,
+        obqac_ipc::remote::TakeoverCause::from_u8(s.remote_last_takeover).name(),
         s.remote_invalid,
         obqac_ipc::remote::combo_name(s.remote_buttons)
     )
@@ -193,6 +194,7 @@ fn reply_json(r: &CtlReply) -> serde_json::Value {
             "resumes": s.remote_resumes,
             "refused": s.remote_refused,
             "takeovers": s.remote_takeovers,
+            "last_takeover": obqac_ipc::remote::TakeoverCause::from_u8(s.remote_last_takeover).name(),
             "implausible": s.remote_invalid,
             "buttons": obqac_ipc::remote::combo_name(s.remote_buttons),
         },

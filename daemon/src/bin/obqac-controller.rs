@@ -138,7 +138,8 @@ fn run(args: Args, prepared: Box<Prepared>) -> anyhow::Result<()> {
     );
     sd.ready("idle (generation 1)");
     let mut sup =
-        Supervisor::new(args.config, cfg, Arc::clone(&shared), to_loop, from_loop, rx, recorder, sd);
+        Supervisor::new(args.config, cfg.clone(), Arc::clone(&shared), to_loop, from_loop, rx, recorder, sd);
+    sup.watch_drivers(&cfg.ipc);
     let mut stopping_logged = false;
     while !shared.loop_done.load(Ordering::Acquire) {
         if shared.term.load(Ordering::Relaxed) && !stopping_logged {
