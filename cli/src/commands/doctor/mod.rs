@@ -1,11 +1,13 @@
 //! `obqac doctor --config FILE`: the field-day checks, in order, one line each (`ok`, `warn` or
 //! `FAIL` with the fix): the configuration, the robot link (its own UDP socket, so run it while
-//! `obqac-bridge` is stopped), each serial device, the iceoryx2 prefix, the real-time set-up and
-//! the systemd units. Exit status 0 when nothing failed, 1 otherwise (2 for bad arguments).
+//! `obqac-bridge` is stopped), each serial device (for the service's user), the iceoryx2 prefix,
+//! the real-time set-up of each process with a priority (for its service's user) and the systemd
+//! units. Exit status 0 when nothing failed, 1 otherwise (2 for bad arguments).
 
 mod realtime;
 mod robot;
 mod serial;
+mod service_user;
 mod units;
 
 use std::path::PathBuf;
@@ -25,6 +27,29 @@ pub struct DoctorArgs {
     /// How long to wait for the robot's HighState and for each serial device's bytes, s.
     #[arg(long, value_name = "S", default_value_t = 3.0)]
     pub timeout_s: f64,
+    /// Check device access and real-time rights for this user (default: the `User=` of each
+    /// installed `obqac-*.service` unit, else `obqac`, the shipped units' user).
+    #[arg(long, value_name = "NAME")]
+    pub service_user: Option<String>,
+    /// Where the installed units are read from (`User=`, groups, real-time grants).
+    #[arg(long, value_name = "DIR", default_value = units::INSTALL_DIR)]
+    pub units_dir: PathBuf,
+}
+
+/// Who the services run as: `--service-user`, else each unit's `User=`.
+#[derive(Debug, Clone)]
+pub struct Users<'a> {
+    /// `--service-user`.
+    pub flag: Option<&'a str>,
+    /// The folder of the installed units.
+    pub units_dir: &'a std::path::Path,
+}
+
+impl Users<'_> {
+    /// Who `unit` runs as, or the failing check `name` when that user does not exist.
+    pub fn of(&self, unit: &str, name: &str) -> Result<service_user::Subject, Check> {
+        service_user::subject(self.flag, self.units_dir, unit).map_err(|(what, fix)| Check::fail(name, what, fix))
+    }
 }
 
 /// A check's verdict.
@@ -135,10 +160,11 @@ pub fn checks(args: &DoctorArgs) -> Vec<Check> {
     let (config, file) = config_check(&args.config);
     let mut out = vec![config];
     let Some(file) = file else { return out };
+    let users = Users { flag: args.service_user.as_deref(), units_dir: &args.units_dir };
     out.extend(robot::checks(&file, timeout));
-    out.extend(serial::checks(&file, timeout));
+    out.extend(serial::checks(&file, timeout, &users));
     out.push(ipc_check(&file));
-    out.extend(realtime::checks(&file));
+    out.extend(realtime::checks(&file, &users));
     out.extend(units::checks());
     out
 }

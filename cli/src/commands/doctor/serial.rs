@@ -1,11 +1,9 @@
-//! Each serial device: it exists, this user may read and write it, bytes arrive at the configured
+//! Each serial device: it exists, the service's user may read and write it, bytes arrive at the configured
 //! baud, and the expected protocol is recognised: NMEA sentences (talkers and types) with the
 //! GNSS fix quality against `gps.min_quality` on the GPS port, VectorNav frames and their rate on
 //! the IMU port. Doctor only listens (it never configures the IMU).
 
 use std::collections::BTreeMap;
-use std::ffi::CString;
-use std::os::unix::ffi::OsStrExt;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -16,13 +14,14 @@ use obqac_sensors::nmea::{self, Sentence};
 use obqac_sensors::serial::{ReadOutcome, SerialLink};
 use obqac_sensors::vectornav;
 
-use super::Check;
+use super::{Check, Users, service_user};
 
 /// Bytes kept from a port while listening.
 const MAX_BYTES: usize = 256 * 1024;
 
-/// The device's path: exists and is readable and writable by this user, or the failing check.
-fn access(name: &str, key: &str, path: &Path) -> Result<(), Check> {
+/// The device's path exists (else the failing check, and nothing more is checked), and whether
+/// the service's user may read and write it: its own line, `NAME access`, naming the user checked.
+fn access(name: &str, key: &str, path: &Path, unit: &str, users: &Users) -> Result<Check, Check> {
     if std::fs::metadata(path).is_err() {
         return Err(Check::fail(
             name,
@@ -30,20 +29,22 @@ fn access(name: &str, key: &str, path: &Path) -> Result<(), Check> {
             format!("plug the device in, check its udev link, or set {key}"),
         ));
     }
-    let c = CString::new(path.as_os_str().as_bytes())
-        .map_err(|_| Check::fail(name, format!("{} has a NUL byte", path.display()), format!("set {key}")))?;
-    // SAFETY: access() only reads the NUL-terminated path we own.
-    if unsafe { libc::access(c.as_ptr(), libc::R_OK | libc::W_OK) } != 0 {
-        let e = std::io::Error::last_os_error();
-        return Err(Check::fail(
-            name,
-            format!("{} is not readable and writable by this user (uid {}): {e}", path.display(), unsafe {
-                libc::getuid()
-            }),
-            "add the service user to the device's group (usually dialout), as systemd/install.sh does",
-        ));
-    }
-    Ok(())
+    let line = format!("{name} access");
+    let who = match users.of(unit, &line) {
+        Ok(w) => w,
+        Err(c) => return Ok(c),
+    };
+    Ok(match service_user::denied(&who, path) {
+        None => Check::ok(&line, format!("{}: {} may read and write it", path.display(), who.describe())),
+        Some(why) => Check::fail(
+            &line,
+            format!("{} is not readable and writable by {}: {why}", path.display(), who.describe()),
+            format!(
+                "add {} to the device's group (usually dialout: SupplementaryGroups= of {unit}), as systemd/install.sh does",
+                who.account.name
+            ),
+        ),
+    })
 }
 
 /// Listens on `path` at `baud` for `timeout`: the bytes and how long it took.
@@ -98,11 +99,16 @@ fn no_bytes(name: &str, path: &Path, baud: u32, t: Duration, key: &str) -> Check
 }
 
 /// The GPS port: NMEA sentences, then the fix quality against `gps.min_quality`.
-fn gps(cfg: &GpsConfig, timeout: Duration) -> Vec<Check> {
-    const NAME: &str = "gps device";
-    if let Err(c) = access(NAME, "gps.device", &cfg.device) {
-        return vec![c];
+fn gps(cfg: &GpsConfig, timeout: Duration, users: &Users) -> Vec<Check> {
+    match access("gps device", "gps.device", &cfg.device, "obqac-gps.service", users) {
+        Ok(access) => std::iter::once(access).chain(gps_stream(cfg, timeout)).collect(),
+        Err(c) => vec![c],
     }
+}
+
+/// What arrives on the GPS port (doctor opens it itself).
+fn gps_stream(cfg: &GpsConfig, timeout: Duration) -> Vec<Check> {
+    const NAME: &str = "gps device";
     let (bytes, t) = match listen(&cfg.device, cfg.baud, timeout) {
         Ok(x) => x,
         Err(e) => return vec![Check::fail(NAME, e, "check gps.device and gps.baud")],
@@ -162,11 +168,16 @@ fn gps(cfg: &GpsConfig, timeout: Duration) -> Vec<Check> {
 }
 
 /// The IMU port: VectorNav binary packets or ASCII messages, and their rate.
-fn imu(cfg: &ImuConfig, timeout: Duration) -> Vec<Check> {
-    const NAME: &str = "imu device";
-    if let Err(c) = access(NAME, "imu.device", &cfg.device) {
-        return vec![c];
+fn imu(cfg: &ImuConfig, timeout: Duration, users: &Users) -> Vec<Check> {
+    match access("imu device", "imu.device", &cfg.device, "obqac-imu.service", users) {
+        Ok(access) => std::iter::once(access).chain(imu_stream(cfg, timeout)).collect(),
+        Err(c) => vec![c],
     }
+}
+
+/// What arrives on the IMU port (doctor opens it itself).
+fn imu_stream(cfg: &ImuConfig, timeout: Duration) -> Vec<Check> {
+    const NAME: &str = "imu device";
     let (bytes, t) = match listen(&cfg.device, cfg.baud, timeout) {
         Ok(x) => x,
         Err(e) => return vec![Check::fail(NAME, e, "check imu.device and imu.baud")],
@@ -203,13 +214,13 @@ fn imu(cfg: &ImuConfig, timeout: Duration) -> Vec<Check> {
 }
 
 /// The serial checks of both drivers.
-pub fn checks(file: &ConfigFile, timeout: Duration) -> Vec<Check> {
+pub fn checks(file: &ConfigFile, timeout: Duration, users: &Users) -> Vec<Check> {
     let mut out = match file.section::<GpsConfig>("gps") {
-        Ok(c) => gps(&c, timeout),
+        Ok(c) => gps(&c, timeout, users),
         Err(e) => vec![Check::fail("gps device", e.to_string(), "fix [gps]")],
     };
     out.extend(match file.section::<ImuConfig>("imu") {
-        Ok(c) => imu(&c, timeout),
+        Ok(c) => imu(&c, timeout, users),
         Err(e) => vec![Check::fail("imu device", e.to_string(), "fix [imu]")],
     });
     out

@@ -5,6 +5,9 @@ use std::process::Command;
 
 use super::Check;
 
+/// Where `systemd/install.sh` installs the units.
+pub const INSTALL_DIR: &str = "/etc/systemd/system";
+
 /// The units `systemd/install.sh` installs.
 pub const UNITS: [&str; 6] = [
     "obqac.target",
