@@ -16,15 +16,39 @@ use obqac_core::sim::Scenario;
 use obqac_ipc::ConfigFile;
 use obqac_sensors::pty::Pty;
 
-/// Runs doctor on `config`: (exit success, the lines).
-fn doctor(config: &Path) -> (bool, Vec<String>) {
+/// Runs doctor on `config` with `extra` arguments: (exit success, the lines).
+fn doctor_with(config: &Path, extra: &[&std::ffi::OsStr]) -> (bool, Vec<String>) {
     let out = Command::new(obqac::stack::test_binary("obqac"))
         .args(["doctor", "--timeout-s", "1.5", "--config"])
         .arg(config)
+        .args(extra)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
     (out.status.success(), text.lines().map(str::to_string).collect())
+}
+
+/// The login name of the user running the tests.
+fn me() -> String {
+    let out = Command::new("id").arg("-un").output().unwrap();
+    String::from_utf8(out.stdout).unwrap().trim().to_string()
+}
+
+/// Runs doctor on `config` as the services would run as the user running the tests (no unit
+/// installed: an empty units folder).
+fn doctor(config: &Path) -> (bool, Vec<String>) {
+    let none = config.with_file_name("no-units");
+    std::fs::create_dir_all(&none).unwrap();
+    let me = me();
+    doctor_with(config, &["--service-user".as_ref(), me.as_ref(), "--units-dir".as_ref(), none.as_os_str()])
+}
+
+/// The first line of check `name`.
+fn line<'a>(lines: &'a [String], name: &str) -> &'a str {
+    lines
+        .iter()
+        .find(|l| l.contains(&format!("{name}:")))
+        .unwrap_or_else(|| panic!("no line for {name} in\n{}", lines.join("\n")))
 }
 
 /// The verdict word of check `name` (the first line naming it).
@@ -81,8 +105,10 @@ fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
         "level flag",
         "robot identity",
         "battery",
+        "gps device access",
         "gps device",
         "gnss fix",
+        "imu device access",
         "imu device",
     ];
     if !systemd {
@@ -93,6 +119,17 @@ fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
     }
     assert!(lines.iter().any(|l| l.contains("imu device:") && l.contains("Hz")), "{all}");
     assert!(lines.iter().any(|l| l.contains("gps device:") && l.contains("GGA")), "{all}");
+    let me = me();
+    assert!(line(&lines, "gps device access").contains(&format!("{me} (uid ")), "{all}");
+    // both processes with a priority are checked, each line naming the user
+    for p in ["obqac-controller", "obqac-bridge"] {
+        assert!(
+            lines.iter().any(|l| l.contains(&format!("sched_fifo: {p}:")) && (l.contains(&me) || l.contains("priority = 0"))),
+            "{p}:\n{all}"
+        );
+    }
+
+    service_users(&config);
 
     // a level_flag that does not fit what the robot sends
     let wrong = variant(&config, "wrong_level", &[("bridge", "level_flag", toml::Value::Integer(0))]);
@@ -156,4 +193,62 @@ fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
     let gps = lines.iter().find(|l| l.contains("gps device:")).unwrap();
     assert!(gps.starts_with("FAIL") && gps.contains("no byte"), "{all}");
     assert_eq!(verdict(&lines, "robot link"), "ok", "{all}");
+}
+
+/// The service user's checks: the user of an installed unit (a units folder of the test's own),
+/// the default `obqac`, and the real-time grants of each unit, for the controller's and the
+/// bridge's priorities. Runs without privileges: another user's access is judged from the mode
+/// bits, its real-time rights from its unit.
+fn service_users(config: &Path) {
+    let Ok(nobody) = Command::new("id").args(["-u", "nobody"]).output() else { return };
+    if !nobody.status.success() || me() == "nobody" {
+        return; // the checks need a user other than the one running the test
+    }
+    let with_priorities = variant(
+        config,
+        "priorities",
+        &[
+            ("controller", "priority", toml::Value::Integer(80)),
+            ("bridge", "priority", toml::Value::Integer(70)),
+        ],
+    );
+    let units = config.with_file_name("units-nobody");
+    std::fs::create_dir_all(&units).unwrap();
+    let unit = |name: &str, extra: &str| {
+        std::fs::write(units.join(name), format!("[Unit]\nDescription=test\n[Service]\nUser=nobody\n{extra}")).unwrap();
+    };
+    unit("obqac-gps.service", "");
+    unit("obqac-imu.service", "");
+    unit("obqac-controller.service", "AmbientCapabilities=CAP_SYS_NICE CAP_IPC_LOCK\nLimitRTPRIO=90\n");
+    unit("obqac-bridge.service", "LimitRTPRIO=50\nLimitMEMLOCK=infinity\n");
+    let (ok, lines) = doctor_with(&with_priorities, &["--units-dir".as_ref(), units.as_os_str()]);
+    let all = lines.join("\n");
+    assert!(!ok, "{all}");
+    // the pseudo-terminals belong to the user running the test, mode 0620: not nobody's
+    let gps = line(&lines, "gps device access");
+    assert!(gps.starts_with("FAIL") && gps.contains("nobody (uid ") && gps.contains("User= of "), "{all}");
+    assert!(gps.contains("nobody may not read it"), "{all}");
+    assert_eq!(verdict(&lines, "gps device"), "ok", "doctor itself still reads the port:\n{all}");
+    let sched = |p: &str| {
+        lines
+            .iter()
+            .find(|l| l.contains(&format!("sched_fifo: {p}:")))
+            .unwrap_or_else(|| panic!("no sched_fifo line of {p}:\n{all}"))
+            .clone()
+    };
+    let controller = sched("obqac-controller");
+    assert!(controller.starts_with("ok") && controller.contains("priority 80") && controller.contains("CAP_SYS_NICE"), "{all}");
+    let bridge = sched("obqac-bridge");
+    assert!(bridge.starts_with("FAIL") && bridge.contains("priority 70") && bridge.contains("LimitRTPRIO >= 70"), "{all}");
+    assert!(bridge.contains("nobody"), "{all}");
+
+    // no unit, no flag: the shipped units' user, obqac, named in the line whether it exists or not
+    let none = config.with_file_name("no-units");
+    let (_, lines) = doctor_with(config, &["--units-dir".as_ref(), none.as_os_str()]);
+    let gps = line(&lines, "gps device access");
+    assert!(gps.contains("obqac"), "{}", lines.join("\n"));
+    let exists = Command::new("id").arg("obqac").output().is_ok_and(|o| o.status.success());
+    if !exists {
+        assert!(gps.starts_with("FAIL") && gps.contains("no such user") && gps.contains("install.sh"), "{gps}");
+    }
 }
