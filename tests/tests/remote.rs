@@ -5,12 +5,14 @@
 
 mod common;
 
-use std::time::Duration;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
 
 use common::Hil;
 use obqac::stack::FakeRemote;
 use obqac_core::sim::Scenario;
 use obqac_ipc::remote::Buttons as B;
+use obqac_ipc::remote::TakeoverCause;
 use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, IpcConfig, RemoteInput, RemoteInputMode};
 
 /// The defaults of `[remote]`.
@@ -91,15 +93,16 @@ fn tracking_and_walking(h: &mut Hil) {
     panic!("not tracking after 5 resumes: {:?}", status(h));
 }
 
-/// Waits for the first takeover hold (resuming by `ctl` when a transient input hold came first:
-/// a takeover counts only while tracking).
-fn takeover_hold(h: &mut Hil) -> ControllerStatus {
+/// Waits for the first takeover hold after `before` takeovers (resuming by `ctl` when a
+/// transient input hold came first: a takeover counts only while tracking).
+fn takeover_hold(h: &mut Hil, before: u32) -> ControllerStatus {
     for _ in 0..5 {
         let s = wait_status(h, "a takeover (or an input) hold", Duration::from_secs(3), |s| {
-            s.remote_takeovers > 0 || (state(s) == ControllerState::Hold && s.hold_causes & INPUT_CAUSES != 0)
+            s.remote_takeovers > before
+                || (state(s) == ControllerState::Hold && s.hold_causes & INPUT_CAUSES != 0)
         });
-        if s.remote_takeovers > 0 {
-            return *h.obs.statuses.iter().find(|s| s.remote_takeovers > 0).unwrap();
+        if s.remote_takeovers > before {
+            return *h.obs.statuses.iter().find(|s| s.remote_takeovers > before).unwrap();
         }
         h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
     }
@@ -202,9 +205,10 @@ fn remote_pause_holds_in_the_cycle_seen_resume_is_refused_while_unhealthy_and_st
     assert_eq!(s.remote_takeovers, 0, "a stick inside the deadband took over");
     tracking_and_walking(&mut h);
     remote.sticks([0.0, 0.0, 0.6, 0.0]);
-    let s = takeover_hold(&mut h);
+    let s = takeover_hold(&mut h, 0);
     assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_TAKEOVER, 0, "causes {:#x}", s.hold_causes);
     assert_eq!(s.remote_takeovers, 1);
+    assert_eq!(TakeoverCause::from_u8(s.remote_last_takeover), TakeoverCause::Stick);
     standing(&mut h, s.t_ns);
     // the takeover is an operator hold: no auto resume, and ctl resume works as usual
     remote.sticks([0.0; 4]);
@@ -234,8 +238,9 @@ fn an_all_zero_remote_block_changes_nothing_and_a_garbled_one_holds_and_never_re
 
     // random bytes in every HighState: implausible sticks hold (any doubt means hold) ...
     remote.send(RemoteInput { mode: RemoteInputMode::Random as u8, ..RemoteInput::default() });
-    let s = takeover_hold(&mut h);
+    let s = takeover_hold(&mut h, 0);
     assert!(s.remote_invalid > 0);
+    assert_eq!(TakeoverCause::from_u8(s.remote_last_takeover), TakeoverCause::Implausible);
     assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_TAKEOVER, 0, "causes {:#x}", s.hold_causes);
     // ... and never resume, however long it lasts
     h.run_for(Duration::from_secs(4));
@@ -251,5 +256,103 @@ fn an_all_zero_remote_block_changes_nothing_and_a_garbled_one_holds_and_never_re
     let s = status(&h);
     assert_eq!((state(&s), s.remote_resumes), (ControllerState::Hold, 0));
     drop(remote);
+    finish(h);
+}
+
+/// `obqac fake-remote --config FILE ARGS...` started against the stack (it holds its input for
+/// `--for` seconds, then releases and exits).
+fn fake_remote(h: &Hil, args: &[&str]) -> Child {
+    Command::new(obqac::stack::test_binary("obqac"))
+        .arg("fake-remote")
+        .arg("--config")
+        .arg(&h.stack.config_path)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits (polling the stack) for `child` to exit 0 within 10 s.
+fn exits_ok(h: &mut Hil, mut child: Child) {
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            assert!(status.success(), "obqac fake-remote: {status}: {err}");
+            return;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(10), "obqac fake-remote did not exit");
+        h.run_for(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn obqac_fake_remote_presses_pause_and_resume_and_moves_a_stick_on_the_fake_go1() {
+    let _x = common::exclusive();
+    let mut h = launch("remote_cli");
+    // a name that is no button is refused before anything is sent (exit status 2)
+    let out = Command::new(obqac::stack::test_binary("obqac"))
+        .args(["fake-remote", "--press", "L1+NOPE", "--config"])
+        .arg(&h.stack.config_path)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("`NOPE` is not a button name"));
+    let out = Command::new(obqac::stack::test_binary("obqac"))
+        .args(["fake-remote", "--sticks", "0,0.5", "--config"])
+        .arg(&h.stack.config_path)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("4 values"));
+    assert_eq!(status(&h).remote_buttons, 0, "nothing was sent");
+
+    // the pause combination, held for a second: a remote pause hold, then released
+    let cli = fake_remote(&h, &["--press", "L1+X", "--for", "1"]);
+    let s = wait_status(&mut h, "a remote pause from obqac fake-remote", Duration::from_secs(5), |s| {
+        s.remote_pauses == 1
+    });
+    assert_eq!(state(&s), ControllerState::Hold);
+    assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_PAUSE, 0, "causes {:#x}", s.hold_causes);
+    assert_eq!(s.remote_buttons, PAUSE);
+    exits_ok(&mut h, cli);
+    wait_buttons_seen(&mut h, 0);
+    assert_eq!(state(&status(&h)), ControllerState::Hold, "a pause holds until a resume");
+
+    // the resume combination: pressed until accepted (inputs healthy long enough)
+    let mut presses = 0;
+    while status(&h).remote_resumes == 0 {
+        presses += 1;
+        assert!(presses <= 20, "no remote resume accepted after {presses} presses");
+        let before = status(&h);
+        let cli = fake_remote(&h, &["--press", "L1+Y", "--for", "0.5"]);
+        wait_status(&mut h, "a remote resume outcome", Duration::from_secs(5), |s| {
+            s.remote_resumes + s.remote_refused > before.remote_resumes + before.remote_refused
+        });
+        exits_ok(&mut h, cli);
+        wait_buttons_seen(&mut h, 0);
+    }
+    tracking_and_walking(&mut h);
+
+    // a stick beyond the deadband: a takeover, its cause the stick
+    let cli = fake_remote(&h, &["--sticks", "0,0,-0.6,0", "--for", "3"]);
+    let s = takeover_hold(&mut h, 0);
+    assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_TAKEOVER, 0, "causes {:#x}", s.hold_causes);
+    assert_eq!(TakeoverCause::from_u8(s.remote_last_takeover), TakeoverCause::Stick);
+    exits_ok(&mut h, cli);
+    h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(10));
+    tracking_and_walking(&mut h);
+
+    // garbage in every HighState: an implausible block holds and is named the cause
+    let cli = fake_remote(&h, &["--garbage", "--for", "3"]);
+    let s = takeover_hold(&mut h, 1);
+    assert_eq!(TakeoverCause::from_u8(s.remote_last_takeover), TakeoverCause::Implausible);
+    exits_ok(&mut h, cli);
+    let s = status(&h);
+    // random buttons may also count as pauses (a hold either way), never as a resume
+    assert_eq!((state(&s), s.remote_resumes), (ControllerState::Hold, 1));
+    assert!(s.remote_pauses >= 1 && s.remote_invalid > 0);
     finish(h);
 }

@@ -21,8 +21,8 @@ pub struct FakeRemoteArgs {
     /// Buttons to hold, joined by `+` (`L1+X`; names as in `[remote]`).
     #[arg(long, value_name = "COMBO")]
     pub press: Option<String>,
-    /// Sticks `lx,rx,ry,ly`, each in -1..1.
-    #[arg(long, value_name = "LX,RX,RY,LY", value_delimiter = ',', num_args = 4)]
+    /// Sticks `lx,rx,ry,ly`, each in -1..1 (one argument: `--sticks 0,0,0.6,0`).
+    #[arg(long, value_name = "LX,RX,RY,LY", value_delimiter = ',', allow_hyphen_values = true)]
     pub sticks: Option<Vec<f32>>,
     /// Send random bytes in every HighState instead (a garbled block).
     #[arg(long, conflicts_with_all = ["press", "sticks"])]
@@ -58,7 +58,9 @@ pub fn run(args: &FakeRemoteArgs) -> Result<(), CliError> {
         input.buttons = buttons(p)?;
     }
     if let Some(s) = &args.sticks {
-        input.sticks = [s[0], s[1], s[2], s[3]];
+        input.sticks = <[f32; 4]>::try_from(s.as_slice()).map_err(|_| {
+            CliError::Usage(format!("--sticks: 4 values lx,rx,ry,ly expected, {} given", s.len()))
+        })?;
     }
     if args.garbage {
         input.mode = RemoteInputMode::Random as u8;
