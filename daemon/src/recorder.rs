@@ -277,8 +277,8 @@ impl Recorder {
         let mut schema_bytes = 2 * (self::cycle_schema().len() + EVENT_SCHEMA.len() + 2 * 64) as u64;
         let mut view_channels = Vec::new();
         for spec in view::channels() {
-            schema_bytes +=
-                2 * (spec.schema.name.len() + spec.schema.encoding.len() + spec.schema.data.len() + 64) as u64;
+            schema_bytes += 2
+                * (spec.schema.name.len() + spec.schema.encoding.len() + spec.schema.data.len() + 64) as u64;
             let schema = mcap
                 .add_schema(&spec.schema.name, &spec.schema.encoding, &spec.schema.data)
                 .map_err(mcap_err(&path))?;
@@ -798,7 +798,8 @@ mod tests {
             port_open: 1,
             ..Default::default()
         };
-        let fix = obqac_ipc::GnssFix { t_rx_ns: now - 20_000_000, quality: 4, sats: 17, ..Default::default() };
+        let fix =
+            obqac_ipc::GnssFix { t_rx_ns: now - 20_000_000, quality: 4, sats: 17, ..Default::default() };
         let mut drivers = view::Drivers { gnss: Some(gnss), fix: Some(fix), ..Default::default() };
         drivers.robot_seen(obqac_ipc::RobotState { seq: 3, packets_received: 99, ..Default::default() }, now);
         r.cycle(&record(0)).unwrap();

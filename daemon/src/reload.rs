@@ -159,7 +159,8 @@ impl Supervisor {
         let (Some(d), Some(rec)) = (self.drivers.as_mut(), self.recorder.as_mut()) else { return };
         d.watch.poll(now_ns);
         let live = d.watch.drivers().liveness(now_ns);
-        let due = d.written.is_none_or(|(t, l)| now_ns.saturating_sub(t) >= DRIVERS_RECORD_EVERY_NS || l != live);
+        let due =
+            d.written.is_none_or(|(t, l)| now_ns.saturating_sub(t) >= DRIVERS_RECORD_EVERY_NS || l != live);
         if !due {
             return;
         }

@@ -450,10 +450,13 @@ impl Drivers {
     /// Which of the GNSS driver, the IMU driver and the bridge are alive at `now_ns` (bits 0, 1, 2),
     /// with their port and link state (bits 3, 4, 5): changes of this are worth a message at once.
     pub fn liveness(&self, now_ns: u64) -> u8 {
-        let d = |s: Option<&DriverStatus>| s.map_or((false, false), |s| (driver_alive(s, now_ns), s.port_open != 0));
+        let d = |s: Option<&DriverStatus>| {
+            s.map_or((false, false), |s| (driver_alive(s, now_ns), s.port_open != 0))
+        };
         let (g, gp) = d(self.gnss.as_ref());
         let (i, ip) = d(self.imu.as_ref());
-        let (r, rl) = self.robot.map_or((false, false), |(r, at)| (bridge_alive(at, now_ns), r.link_lost == 0));
+        let (r, rl) =
+            self.robot.map_or((false, false), |(r, at)| (bridge_alive(at, now_ns), r.link_lost == 0));
         [g, i, r, gp, ip, rl].iter().enumerate().fold(0, |acc, (k, b)| acc | (u8::from(*b) << k))
     }
 }
@@ -662,7 +665,8 @@ mod tests {
         assert_eq!(r["buttons"], "L1+X");
         assert_eq!(r["hold"], "remote_pause", "only the remote's own hold causes");
         let idle = cycle_messages(&(&ControllerStatus { power_w: f64::NAN, ..Default::default() }).into(), 0);
-        let r: Value = serde_json::from_slice(&idle.iter().find(|m| m.topic == REMOTE).unwrap().data).unwrap();
+        let r: Value =
+            serde_json::from_slice(&idle.iter().find(|m| m.topic == REMOTE).unwrap().data).unwrap();
         assert_eq!((&r["hold"], &r["last_takeover"]), (&Value::Null, &Value::from("none")));
         let p: Value = serde_json::from_slice(&idle.iter().find(|m| m.topic == POWER).unwrap().data).unwrap();
         assert_eq!(p["power_w"], Value::Null);

@@ -90,17 +90,16 @@ fn every_topic_of_the_layout_is_a_channel_of_the_view() {
         references(config, &mut refs);
         for r in refs {
             let (topic, fields) = split_path(&r);
-            let spec = channels
-                .iter()
-                .find(|c| c.topic == topic)
-                .unwrap_or_else(|| panic!("panel {id} refers to {r}: `{topic}` is no channel of daemon/src/view.rs"));
+            let spec = channels.iter().find(|c| c.topic == topic).unwrap_or_else(|| {
+                panic!("panel {id} refers to {r}: `{topic}` is no channel of daemon/src/view.rs")
+            });
             if spec.encoding == "json" && !fields.is_empty() {
                 let schema: Value = serde_json::from_slice(&spec.schema.data).unwrap();
                 let mut at = &schema;
                 for f in &fields {
-                    at = at["properties"]
-                        .get(*f)
-                        .unwrap_or_else(|| panic!("panel {id} plots {r}: `{f}` is not in {}'s schema", spec.topic));
+                    at = at["properties"].get(*f).unwrap_or_else(|| {
+                        panic!("panel {id} plots {r}: `{f}` is not in {}'s schema", spec.topic)
+                    });
                 }
             }
             checked += 1;

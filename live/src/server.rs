@@ -11,8 +11,8 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use foxglove::{Context, PartialMetadata, RawChannel, WebSocketServerHandle};
 use obqac_core::path::{Anchor, Reference};
-use obqac_daemon::view::{self, CycleView, Message};
 use obqac_daemon::driver_watch::DriverWatch;
+use obqac_daemon::view::{self, CycleView, Message};
 use obqac_ipc::services::{CONTROLLER_STATUS, Svc};
 use obqac_ipc::{ConfigFile, ControllerStatus, IpcConfig, TopicSubscriber, create_node, mono_ns};
 

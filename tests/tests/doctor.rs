@@ -124,7 +124,8 @@ fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
     // both processes with a priority are checked, each line naming the user
     for p in ["obqac-controller", "obqac-bridge"] {
         assert!(
-            lines.iter().any(|l| l.contains(&format!("sched_fifo: {p}:")) && (l.contains(&me) || l.contains("priority = 0"))),
+            lines.iter().any(|l| l.contains(&format!("sched_fifo: {p}:"))
+                && (l.contains(&me) || l.contains("priority = 0"))),
             "{p}:\n{all}"
         );
     }
@@ -215,7 +216,11 @@ fn service_users(config: &Path) {
     let units = config.with_file_name("units-nobody");
     std::fs::create_dir_all(&units).unwrap();
     let unit = |name: &str, extra: &str| {
-        std::fs::write(units.join(name), format!("[Unit]\nDescription=test\n[Service]\nUser=nobody\n{extra}")).unwrap();
+        std::fs::write(
+            units.join(name),
+            format!("[Unit]\nDescription=test\n[Service]\nUser=nobody\n{extra}"),
+        )
+        .unwrap();
     };
     unit("obqac-gps.service", "");
     unit("obqac-imu.service", "");
@@ -237,9 +242,17 @@ fn service_users(config: &Path) {
             .clone()
     };
     let controller = sched("obqac-controller");
-    assert!(controller.starts_with("ok") && controller.contains("priority 80") && controller.contains("CAP_SYS_NICE"), "{all}");
+    assert!(
+        controller.starts_with("ok")
+            && controller.contains("priority 80")
+            && controller.contains("CAP_SYS_NICE"),
+        "{all}"
+    );
     let bridge = sched("obqac-bridge");
-    assert!(bridge.starts_with("FAIL") && bridge.contains("priority 70") && bridge.contains("LimitRTPRIO >= 70"), "{all}");
+    assert!(
+        bridge.starts_with("FAIL") && bridge.contains("priority 70") && bridge.contains("LimitRTPRIO >= 70"),
+        "{all}"
+    );
     assert!(bridge.contains("nobody"), "{all}");
 
     // no unit, no flag: the shipped units' user, obqac, named in the line whether it exists or not
@@ -249,6 +262,9 @@ fn service_users(config: &Path) {
     assert!(gps.contains("obqac"), "{}", lines.join("\n"));
     let exists = Command::new("id").arg("obqac").output().is_ok_and(|o| o.status.success());
     if !exists {
-        assert!(gps.starts_with("FAIL") && gps.contains("no such user") && gps.contains("install.sh"), "{gps}");
+        assert!(
+            gps.starts_with("FAIL") && gps.contains("no such user") && gps.contains("install.sh"),
+            "{gps}"
+        );
     }
 }

@@ -48,7 +48,8 @@ pub struct Users<'a> {
 impl Users<'_> {
     /// Who `unit` runs as, or the failing check `name` when that user does not exist.
     pub fn of(&self, unit: &str, name: &str) -> Result<service_user::Subject, Check> {
-        service_user::subject(self.flag, self.units_dir, unit).map_err(|(what, fix)| Check::fail(name, what, fix))
+        service_user::subject(self.flag, self.units_dir, unit)
+            .map_err(|(what, fix)| Check::fail(name, what, fix))
     }
 }
 

@@ -95,7 +95,11 @@ fn permitted(
 fn verdict(name: &str, text: String, outcome: Result<String, (Level, String)>, fix: &str) -> Check {
     match outcome {
         Ok(how) => Check::ok(name, format!("{text}: {how}")),
-        Err((Level::Warn, why)) => Check::warn(name, format!("{text}: {why}"), format!("run doctor as that user (sudo -u USER obqac doctor ...), or {fix}")),
+        Err((Level::Warn, why)) => Check::warn(
+            name,
+            format!("{text}: {why}"),
+            format!("run doctor as that user (sudo -u USER obqac doctor ...), or {fix}"),
+        ),
         Err((_, why)) => Check::fail(name, format!("{text} refused: {why}"), fix.to_string()),
     }
 }
@@ -111,7 +115,10 @@ fn scheduling(p: &RtProcess, who: &Subject) -> Check {
         );
     }
     let text = format!("{}: SCHED_FIFO at priority {priority} for {}", p.name, who.describe());
-    let fix = format!("grant it in {} (LimitRTPRIO=90 and AmbientCapabilities=CAP_SYS_NICE, as systemd/{} does), or raise the user's rtprio limit", p.unit, p.unit);
+    let fix = format!(
+        "grant it in {} (LimitRTPRIO=90 and AmbientCapabilities=CAP_SYS_NICE, as systemd/{} does), or raise the user's rtprio limit",
+        p.unit, p.unit
+    );
     verdict(NAME, text, permitted(who, Some(priority), || fifo_permitted(priority)), &fix)
 }
 
@@ -124,10 +131,17 @@ fn locking(p: &RtProcess, who: &Subject) -> Check {
             (false, "")
         };
         let text = format!("{}: {}.lock_memory = false", p.name, p.section);
-        return if level_warn { Check::warn(NAME, text, why) } else { Check::ok(NAME, format!("{text} (not asked for)")) };
+        return if level_warn {
+            Check::warn(NAME, text, why)
+        } else {
+            Check::ok(NAME, format!("{text} (not asked for)"))
+        };
     }
     let text = format!("{}: mlockall for {}", p.name, who.describe());
-    let fix = format!("grant it in {} (LimitMEMLOCK=infinity, as systemd/{} does), or raise the user's memlock limit", p.unit, p.unit);
+    let fix = format!(
+        "grant it in {} (LimitMEMLOCK=infinity, as systemd/{} does), or raise the user's memlock limit",
+        p.unit, p.unit
+    );
     verdict(NAME, text, permitted(who, None, mlock_permitted), &fix)
 }
 
@@ -142,9 +156,11 @@ fn core(p: &RtProcess) -> Check {
     let n = cpus_online();
     let key = format!("{}.core", p.section);
     match p.request.core {
-        None if p.section == "controller" => {
-            Check::warn(NAME, format!("{}: {key} is not set ({n} CPUs online)", p.name), format!("pin the loop: set {key}"))
-        }
+        None if p.section == "controller" => Check::warn(
+            NAME,
+            format!("{}: {key} is not set ({n} CPUs online)", p.name),
+            format!("pin the loop: set {key}"),
+        ),
         None => Check::ok(NAME, format!("{}: {key} is not set: not pinned ({n} CPUs online)", p.name)),
         Some(k) if k < n => Check::ok(NAME, format!("{}: {key} = {k} exists ({n} CPUs online)", p.name)),
         Some(k) => Check::fail(
@@ -173,9 +189,11 @@ fn governor(cpu: usize) -> Check {
 
 /// The processes with a real-time set-up (the GNSS and IMU drivers have none: SCHED_OTHER).
 fn processes(file: &ConfigFile) -> Result<Vec<RtProcess>, Check> {
-    let c: ControllerConfig =
-        file.section("controller").map_err(|e| Check::fail("real time", e.to_string(), "fix [controller]"))?;
-    let b: BridgeConfig = file.section("bridge").map_err(|e| Check::fail("real time", e.to_string(), "fix [bridge]"))?;
+    let c: ControllerConfig = file
+        .section("controller")
+        .map_err(|e| Check::fail("real time", e.to_string(), "fix [controller]"))?;
+    let b: BridgeConfig =
+        file.section("bridge").map_err(|e| Check::fail("real time", e.to_string(), "fix [bridge]"))?;
     Ok(vec![
         RtProcess {
             name: "obqac-controller",
@@ -183,7 +201,12 @@ fn processes(file: &ConfigFile) -> Result<Vec<RtProcess>, Check> {
             section: "controller",
             request: obqac_daemon::runtime::rt_request(&c),
         },
-        RtProcess { name: "obqac-bridge", unit: "obqac-bridge.service", section: "bridge", request: b.rt_request() },
+        RtProcess {
+            name: "obqac-bridge",
+            unit: "obqac-bridge.service",
+            section: "bridge",
+            request: b.rt_request(),
+        },
     ])
 }
 
@@ -266,7 +289,9 @@ mod tests {
         let low = other(Some(unit(&[], Some(50), None))).unwrap();
         let c = scheduling(&process(80), &low);
         assert_eq!(c.level, Level::Fail, "{}", c.line());
-        assert!(c.text.contains("LimitRTPRIO >= 80") && c.fix.as_ref().unwrap().contains("obqac-bridge.service"));
+        assert!(
+            c.text.contains("LimitRTPRIO >= 80") && c.fix.as_ref().unwrap().contains("obqac-bridge.service")
+        );
         assert_eq!(locking(&process(80), &low).level, Level::Fail, "no memlock grant");
 
         let cap = other(Some(unit(&["CAP_SYS_NICE", "CAP_IPC_LOCK"], None, None))).unwrap();

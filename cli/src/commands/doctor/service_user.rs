@@ -328,14 +328,20 @@ pub fn denied(who: &Subject, path: &Path) -> Option<String> {
     let b = bits(&m);
     if b & 6 != 6 {
         let acl = has_acl(path).then_some("; it has an ACL, judged from the mode bits only").unwrap_or("");
-        return Some(format!("{} may not {} it ({}{acl})", a.name, if b & 4 == 0 { "read" } else { "write" }, owner(&m)));
+        return Some(format!(
+            "{} may not {} it ({}{acl})",
+            a.name,
+            if b & 4 == 0 { "read" } else { "write" },
+            owner(&m)
+        ));
     }
     None
 }
 
 /// True when `path` carries a POSIX access ACL (which the mode bits do not show).
 fn has_acl(path: &Path) -> bool {
-    let (Ok(p), Ok(name)) = (CString::new(path.as_os_str().as_bytes()), CString::new("system.posix_acl_access"))
+    let (Ok(p), Ok(name)) =
+        (CString::new(path.as_os_str().as_bytes()), CString::new("system.posix_acl_access"))
     else {
         return false;
     };
@@ -407,7 +413,8 @@ mod tests {
         // the group's bits count for a member of the file's group
         std::fs::set_permissions(&f, std::fs::Permissions::from_mode(0o660)).unwrap();
         let gid = std::fs::metadata(&f).unwrap().gid();
-        let member = Subject { account: Account { groups: vec![gid], ..nobody }, source: Source::Flag, unit: None };
+        let member =
+            Subject { account: Account { groups: vec![gid], ..nobody }, source: Source::Flag, unit: None };
         assert_eq!(denied(&member, &f), None);
         // the user running doctor is asked of the kernel
         let me = Subject { account: current_account(), source: Source::Flag, unit: None };
