@@ -5,8 +5,7 @@
 
 mod common;
 
-use std::collections::BTreeMap;
-use std::net::{Ipv4Addr, SocketAddr, TcpListener, TcpStream};
+use std::net::{Ipv4Addr, SocketAddr, TcpStream};
 use std::os::fd::FromRawFd;
 use std::time::{Duration, Instant};
 
@@ -15,14 +14,10 @@ use foxglove::messages::PoseInFrame;
 use obqac_core::sim::Scenario;
 use obqac_daemon::view;
 use serde_json::Value;
-use tungstenite::client::IntoClientRequest;
-use tungstenite::{Message, WebSocket};
+
+use common::live_client::{Client, connect, free_tcp_port, handshake};
 
 const LIVE: &str = "obqac-live";
-
-fn free_tcp_port() -> u16 {
-    TcpListener::bind((Ipv4Addr::LOCALHOST, 0)).unwrap().local_addr().unwrap().port()
-}
 
 /// The stack with `obqac-live` serving on a port of its own.
 fn launch(name: &str) -> (common::Hil, u16) {
@@ -34,99 +29,11 @@ fn launch(name: &str) -> (common::Hil, u16) {
     (hil, port)
 }
 
-/// A client of the live view: the WebSocket, the advertised channels by topic.
-struct Client {
-    ws: WebSocket<TcpStream>,
-    channels: BTreeMap<String, Value>,
-}
-
-/// Connects over `stream` (already connected to the server) with the Foxglove subprotocol.
-fn handshake(stream: TcpStream, port: u16) -> WebSocket<TcpStream> {
-    let mut request = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
-    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
-    let (ws, response) = tungstenite::client::client(request, stream).unwrap();
-    let protocol = response.headers().get("Sec-WebSocket-Protocol").map(|v| v.to_str().unwrap().to_string());
-    assert_eq!(protocol.as_deref(), Some("foxglove.sdk.v1"), "the server must accept the subprotocol");
-    ws
-}
-
-/// Connects (retrying while the server starts) and reads `serverInfo` and the advertisements until
-/// every channel of the view is known.
-fn connect(hil: &mut common::Hil, port: u16) -> Client {
-    let t0 = Instant::now();
-    let stream = loop {
-        hil.alive();
-        match TcpStream::connect((Ipv4Addr::LOCALHOST, port)) {
-            Ok(s) => break s,
-            Err(e) => assert!(t0.elapsed() < Duration::from_secs(30), "{LIVE} does not listen: {e}"),
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    stream.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
-    let mut client = Client { ws: handshake(stream, port), channels: BTreeMap::new() };
-    let want = view::channels().len();
-    let mut server_info = false;
-    while client.channels.len() < want || !server_info {
-        assert!(t0.elapsed() < Duration::from_secs(30), "advertised so far: {:?}", client.channels.keys());
-        hil.alive();
-        let Some(Message::Text(text)) = read(&mut client.ws) else { continue };
-        let v: Value = serde_json::from_str(&text).unwrap();
-        match v["op"].as_str() {
-            Some("serverInfo") => server_info = true,
-            Some("advertise") => {
-                for c in v["channels"].as_array().unwrap() {
-                    client.channels.insert(c["topic"].as_str().unwrap().to_string(), c.clone());
-                }
-            }
-            _ => {}
-        }
-    }
-    client
-}
-
-/// The next message, or None on a read timeout.
-fn read(ws: &mut WebSocket<TcpStream>) -> Option<Message> {
-    match ws.read() {
-        Ok(m) => Some(m),
-        Err(tungstenite::Error::Io(e))
-            if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) =>
-        {
-            None
-        }
-        Err(e) => panic!("reading from {LIVE}: {e}"),
-    }
-}
-
-impl Client {
-    /// Subscribes to `topics`; subscription ids are the topics' indices.
-    fn subscribe(&mut self, topics: &[&str]) {
-        let subs: Vec<Value> = topics
-            .iter()
-            .enumerate()
-            .map(|(i, t)| serde_json::json!({"id": i, "channelId": self.channels[*t]["id"]}))
-            .collect();
-        let msg = serde_json::json!({"op": "subscribe", "subscriptions": subs});
-        self.ws.send(Message::text(msg.to_string())).unwrap();
-    }
-
-    /// The next data message: (subscription id, log time, payload).
-    fn next_data(&mut self) -> Option<(u32, u64, Vec<u8>)> {
-        match read(&mut self.ws)? {
-            Message::Binary(b) if b.first() == Some(&1) && b.len() >= 13 => {
-                let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
-                let t = u64::from_le_bytes(b[5..13].try_into().unwrap());
-                Some((sub, t, b[13..].to_vec()))
-            }
-            _ => None,
-        }
-    }
-}
-
 #[test]
 fn a_foxglove_client_sees_the_pose_the_controller_reports() {
     let _one = common::exclusive();
     let (mut hil, port) = launch("live_pose");
-    let mut client = connect(&mut hil, port);
+    let mut client = connect(port, || hil.alive());
     // Every channel is advertised with the schema the view declares.
     for spec in view::channels() {
         let c = &client.channels[spec.topic];
@@ -136,15 +43,24 @@ fn a_foxglove_client_sees_the_pose_the_controller_reports() {
     assert_eq!(client.channels[view::POSE]["schemaName"], "foxglove.PoseInFrame");
     assert_eq!(client.channels[view::FIX]["schemaName"], "foxglove.LocationFix");
     hil.start_tracking();
-    client.subscribe(&[view::POSE, view::CONTROLLER, view::PATH, view::FIX, view::DRIVERS]);
+    client.subscribe(&[
+        view::POSE,
+        view::CONTROLLER,
+        view::PATH,
+        view::FIX,
+        view::DRIVERS,
+        view::POWER,
+        view::REMOTE,
+    ]);
     let mut poses: Vec<PoseInFrame> = vec![];
     let mut states = vec![];
     let (mut path_points, mut fixes, mut drivers) = (0, 0, None);
+    let mut power = vec![];
     let t0 = Instant::now();
-    while poses.len() < 40 || path_points == 0 || fixes == 0 || drivers.is_none() {
+    while poses.len() < 40 || path_points == 0 || fixes == 0 || drivers.is_none() || power.is_empty() {
         assert!(
             t0.elapsed() < Duration::from_secs(30),
-            "{} poses, {path_points} path points, {fixes} fixes, drivers {drivers:?}",
+            "{} poses, {path_points} path points, {fixes} fixes, drivers {drivers:?}, power {power:?}",
             poses.len()
         );
         hil.alive();
@@ -159,6 +75,11 @@ fn a_foxglove_client_sees_the_pose_the_controller_reports() {
             }
             3 => fixes += 1,
             4 => drivers = Some(serde_json::from_slice::<Value>(&data).unwrap()),
+            5 => {
+                if let Some(w) = serde_json::from_slice::<Value>(&data).unwrap()["power_w"].as_f64() {
+                    power.push(w);
+                }
+            }
             _ => {}
         }
     }
@@ -186,8 +107,76 @@ fn a_foxglove_client_sees_the_pose_the_controller_reports() {
     assert!((last.x - first.x).hypot(last.y - first.y) > 0.05, "the robot moved: {first:?} -> {last:?}");
     assert!(states.iter().any(|s| s == "tracking"), "{states:?}");
     assert!(path_points > 100, "the lemniscate's line strip has {path_points} points");
-    assert_eq!(drivers.as_ref().unwrap()["gnss"]["port_open"], 1, "{drivers:?}");
-    assert_eq!(drivers.as_ref().unwrap()["robot"]["link_lost"], 0, "{drivers:?}");
+    let d = drivers.as_ref().unwrap();
+    assert_eq!(d["gnss"]["port_open"], 1, "{d}");
+    assert_eq!(d["gnss"]["alive"], true, "{d}");
+    assert_eq!(d["gnss"]["fix_quality"], 4, "the simulated receiver is in RTK fixed: {d}");
+    assert!(d["gnss"]["frames_ok"].as_u64().unwrap() > 0, "{d}");
+    assert_eq!(d["imu"]["alive"], true, "{d}");
+    assert_eq!(d["robot"]["link_lost"], 0, "{d}");
+    assert_eq!(d["robot"]["alive"], true, "{d}");
+    assert!(d["robot"]["packets_received"].as_u64().unwrap() > 0, "{d}");
+    // The fake Go1's battery model: about 37 W standing, more while walking (README).
+    assert!(power.iter().all(|w| (20.0..200.0).contains(w)), "power {power:?}");
+    remote_pause_arrives(&mut hil, &mut client);
+    recording_has_the_live_channels(&mut hil);
+}
+
+/// The remote's pause (pressed on the fake Go1's simulated remote) shows on `/obqac/remote` as a
+/// counted pause and the remote hold, and the controller channel names the hold cause.
+fn remote_pause_arrives(hil: &mut common::Hil, client: &mut Client) {
+    let mut remote =
+        obqac::stack::FakeRemote::new(&obqac_ipc::IpcConfig { prefix: hil.stack.spec.prefix.clone() })
+            .unwrap();
+    remote.buttons(obqac_ipc::remote::Buttons::L1 | obqac_ipc::remote::Buttons::X).unwrap();
+    let t0 = Instant::now();
+    let (mut paused, mut cause_named) = (None, false);
+    while paused.is_none() || !cause_named {
+        assert!(t0.elapsed() < Duration::from_secs(10), "remote {paused:?}, cause named {cause_named}");
+        hil.alive();
+        let Some((sub, _, data)) = client.next_data() else { continue };
+        let v: Value = serde_json::from_slice(&data).unwrap();
+        match sub {
+            1 if v["hold_cause_names"].as_array().unwrap().iter().any(|n| n == "remote_pause") => {
+                cause_named = true;
+            }
+            6 if v["pauses"] == 1 && v["hold"] == "remote_pause" => paused = Some(v),
+            _ => {}
+        }
+    }
+    let r = paused.unwrap();
+    assert_eq!((&r["takeovers"], &r["last_takeover"]), (&Value::from(0), &Value::from("none")), "{r}");
+    remote.buttons(0).unwrap();
+}
+
+/// After a clean stop the controller's recording holds the same channels: the drivers (from the
+/// drivers' own status), the power and the remote (from the cycle records).
+fn recording_has_the_live_channels(hil: &mut common::Hil) {
+    let status = hil.stack.terminate("obqac-controller", Duration::from_secs(5));
+    assert!(status.is_some_and(|s| s.success()), "obqac-controller exit: {status:?}");
+    let dir = hil.stack.spec.run_dir.join("recordings");
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .unwrap_or_else(|| panic!("no recording in {}", dir.display()));
+    let json = |topic| -> Vec<Value> {
+        obqac_daemon::recorder::read_channel(&file, topic)
+            .unwrap()
+            .iter()
+            .map(|(_, d)| serde_json::from_slice(d).unwrap())
+            .collect()
+    };
+    let drivers = json(view::DRIVERS);
+    assert!(drivers.len() >= 3, "{} drivers messages in {}", drivers.len(), file.display());
+    let last = drivers.last().unwrap();
+    assert_eq!(last["gnss"]["port_open"], 1, "{last}");
+    assert_eq!(last["gnss"]["fix_quality"], 4, "{last}");
+    assert_eq!(last["imu"]["alive"], true, "{last}");
+    assert_eq!(last["robot"]["alive"], true, "{last}");
+    let remote = json(view::REMOTE);
+    assert!(remote.iter().any(|r| r["pauses"] == 1 && r["hold"] == "remote_pause"), "the pause is recorded");
+    assert!(json(view::POWER).iter().any(|p| p["power_w"].as_f64().is_some_and(|w| w > 20.0)));
 }
 
 /// A TCP connection to the server with a tiny receive buffer, so that a client that never reads
@@ -244,14 +233,14 @@ fn rss_kib(pid: u32) -> u64 {
 fn a_slow_and_a_vanished_client_neither_grow_memory_nor_stall_the_view() {
     let _one = common::exclusive();
     let (mut hil, port) = launch("live_slow");
-    let mut healthy = connect(&mut hil, port);
+    let mut healthy = connect(port, || hil.alive());
     let every: Vec<&str> = view::channels().iter().map(|c| c.topic).collect();
     // The slow client subscribes to everything and never reads again.
     let mut slow =
         Client { ws: handshake(tiny_buffer_stream(port), port), channels: healthy.channels.clone() };
     slow.subscribe(&every);
     // The vanished client subscribes and disappears without a close handshake.
-    let mut gone = connect(&mut hil, port);
+    let mut gone = connect(port, || hil.alive());
     gone.subscribe(&every);
     drop(gone);
     healthy.subscribe(&[view::CONTROLLER]);
@@ -280,4 +269,94 @@ fn a_slow_and_a_vanished_client_neither_grow_memory_nor_stall_the_view() {
     assert!(grown < 8 * 1024, "{LIVE} grew {grown} KiB ({rss_before} -> {rss_after} KiB) with a slow client");
     assert!(hil.stack.proc(LIVE).unwrap().exited().is_none(), "{LIVE} is still running");
     drop(slow);
+}
+
+/// `obqac demo --live`: the demo starts `obqac-live` beside its stack and prints the URL; a real
+/// client connects to that URL and is advertised every channel of the view, and receives the
+/// controller's state. The demo then ends on its own (`--duration`) and cleans up its prefix.
+#[test]
+fn demo_live_starts_the_live_view_and_prints_its_url() {
+    let _one = common::exclusive();
+    common::ensure_binaries();
+    obqac::stack::test_binary(LIVE);
+    let port = free_tcp_port();
+    let out = std::env::temp_dir().join(format!("obqac-demo-live-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let config = out.join("live.toml");
+    std::fs::write(&config, format!("[live]\nbind_addr = \"127.0.0.1:{port}\"\nrate_hz = 10.0\n")).unwrap();
+    let mut demo = std::process::Command::new(obqac::stack::test_binary("obqac"))
+        .args(["demo", "--live", "--no-build", "--duration", "6", "--out"])
+        .arg(out.join("run"))
+        .arg("--config")
+        .arg(&config)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The demo's prefix is its pid's: checked clean once it has exited.
+    let guard = obqac_ipc::cleanup::PrefixGuard::new(format!("obqac_demo_{}", demo.id()));
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stderr = demo.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let mut lines = vec![];
+    let t0 = Instant::now();
+    let url = loop {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no URL printed:\n{}", lines.join("\n"));
+        if let Ok(Some(status)) = demo.try_wait() {
+            panic!("obqac demo ended ({status}) before printing the URL:\n{}", lines.join("\n"));
+        }
+        if let Ok(line) = rx.recv_timeout(Duration::from_millis(100)) {
+            let found = line
+                .split_once("live view at ")
+                .map(|(_, rest)| rest.split_whitespace().next().unwrap().to_string());
+            lines.push(line);
+            if let Some(url) = found {
+                break url;
+            }
+        }
+    };
+    assert_eq!(url, format!("ws://127.0.0.1:{port}"), "the URL of [live] bind_addr");
+    let mut alive = || {
+        if let Ok(Some(status)) = demo.try_wait() {
+            panic!("obqac demo ended ({status}) while the client connected");
+        }
+    };
+    let mut client = connect(port, &mut alive);
+    let advertised: Vec<&String> = client.channels.keys().collect();
+    let mut want: Vec<String> = view::channels().iter().map(|c| c.topic.to_string()).collect();
+    want.sort();
+    assert_eq!(advertised, want.iter().collect::<Vec<_>>());
+    client.subscribe(&[view::CONTROLLER]);
+    let t1 = Instant::now();
+    let state = loop {
+        assert!(t1.elapsed() < Duration::from_secs(20), "no controller message from the demo's live view");
+        alive();
+        if let Some((0, _, data)) = client.next_data() {
+            break serde_json::from_slice::<Value>(&data).unwrap()["state"].as_str().unwrap().to_string();
+        }
+    };
+    assert!(["idle", "tracking", "hold", "finished"].contains(&state.as_str()), "state {state}");
+    drop(client);
+    let t2 = Instant::now();
+    let status = loop {
+        if let Some(s) = demo.try_wait().unwrap() {
+            break s;
+        }
+        if t2.elapsed() > Duration::from_secs(120) {
+            let _ = demo.kill();
+            panic!("obqac demo did not end within 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    reader.join().unwrap();
+    lines.extend(rx.try_iter());
+    assert!(status.success(), "obqac demo: {status}\n{}", lines.join("\n"));
+    drop(guard);
+    let _ = std::fs::remove_dir_all(&out);
 }

@@ -6,6 +6,8 @@ use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
+pub mod live_client;
+
 use obqac::stack::{Observer, PROCESSES, Stack, StackSpec};
 use obqac_core::sim::run::{Start, trial_rng};
 use obqac_core::sim::{Experiment, Scenario};
