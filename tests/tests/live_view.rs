@@ -135,6 +135,9 @@ fn remote_pause_arrives(hil: &mut common::Hil, client: &mut Client) {
         assert!(t0.elapsed() < Duration::from_secs(10), "remote {paused:?}, cause named {cause_named}");
         hil.alive();
         let Some((sub, _, data)) = client.next_data() else { continue };
+        if sub != 1 && sub != 6 {
+            continue; // the poses, path and fix are protobuf; only the controller and the remote matter here
+        }
         let v: Value = serde_json::from_slice(&data).unwrap();
         match sub {
             1 if v["hold_cause_names"].as_array().unwrap().iter().any(|n| n == "remote_pause") => {
