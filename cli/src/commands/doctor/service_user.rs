@@ -327,7 +327,7 @@ pub fn denied(who: &Subject, path: &Path) -> Option<String> {
     let m = std::fs::metadata(path).ok()?;
     let b = bits(&m);
     if b & 6 != 6 {
-        let acl = has_acl(path).then_some("; it has an ACL, judged from the mode bits only").unwrap_or("");
+        let acl = if has_acl(path) { "; it has an ACL, judged from the mode bits only" } else { "" };
         return Some(format!(
             "{} may not {} it ({}{acl})",
             a.name,
