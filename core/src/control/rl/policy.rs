@@ -285,15 +285,26 @@ impl PolicyFile {
     }
 }
 
-/// The actor ready to evaluate: fixed-size arrays, hidden layers stored transposed (`in x out`)
-/// so each layer is a sum of scaled rows that the compiler vectorises.
+/// Outputs per block of a hidden layer: a block's accumulators for both inputs (2 x 20 floats)
+/// stay in vector registers while the layer's inputs stream past.
+const BLOCK: usize = 20;
+/// Blocks per hidden layer.
+const BLOCKS: usize = HIDDEN / BLOCK;
+const _: () = assert!(HIDDEN % BLOCK == 0);
+
+/// A hidden layer's weights, transposed (`in x out`) and cut into output blocks.
+type Blocked<const IN: usize> = [[[f32; BLOCK]; BLOCKS]; IN];
+
+/// The actor ready to evaluate: fixed-size arrays, hidden layers stored transposed and blocked
+/// ([`Blocked`]) so each block of outputs is a register-resident sum of scaled weight rows that
+/// the compiler vectorises.
 #[derive(Clone, PartialEq)]
 pub struct Actor {
-    w1t: [[f32; HIDDEN]; OBS],
+    w1t: Blocked<OBS>,
     b1: [f32; HIDDEN],
-    w2t: [[f32; HIDDEN]; HIDDEN],
+    w2t: Blocked<HIDDEN>,
     b2: [f32; HIDDEN],
-    w3t: [[f32; HIDDEN]; HIDDEN],
+    w3t: Blocked<HIDDEN>,
     b3: [f32; HIDDEN],
     w4: [f32; HIDDEN],
     b4: f32,
@@ -305,11 +316,11 @@ impl Actor {
     /// Copies checked weights into place (once, at load).
     pub fn new(a: &ActorWeights, scaling: &Scaling) -> Box<Self> {
         let mut m = Box::new(Self {
-            w1t: [[0.0; HIDDEN]; OBS],
+            w1t: [[[0.0; BLOCK]; BLOCKS]; OBS],
             b1: [0.0; HIDDEN],
-            w2t: [[0.0; HIDDEN]; HIDDEN],
+            w2t: [[[0.0; BLOCK]; BLOCKS]; HIDDEN],
             b2: [0.0; HIDDEN],
-            w3t: [[0.0; HIDDEN]; HIDDEN],
+            w3t: [[[0.0; BLOCK]; BLOCKS]; HIDDEN],
             b3: [0.0; HIDDEN],
             w4: [0.0; HIDDEN],
             b4: a.b4[0],
@@ -317,12 +328,13 @@ impl Actor {
             action_max: scaling.action_max_mps2,
         });
         for o in 0..HIDDEN {
+            let (blk, j) = (o / BLOCK, o % BLOCK);
             for i in 0..OBS {
-                m.w1t[i][o] = a.w1[o * OBS + i];
+                m.w1t[i][blk][j] = a.w1[o * OBS + i];
             }
             for i in 0..HIDDEN {
-                m.w2t[i][o] = a.w2[o * HIDDEN + i];
-                m.w3t[i][o] = a.w3[o * HIDDEN + i];
+                m.w2t[i][blk][j] = a.w2[o * HIDDEN + i];
+                m.w3t[i][blk][j] = a.w3[o * HIDDEN + i];
             }
         }
         m.b1.copy_from_slice(&a.b1);
@@ -335,6 +347,17 @@ impl Actor {
     /// The accelerations (m/s^2) for two observations at once (the body x and y axes share one
     /// agent, so each weight is loaded once for both).
     pub fn act2(&self, obs: [[f64; OBS]; 2]) -> [f64; 2] {
+        // The widest vector unit this CPU has (AVX2 and FMA where present, detected once; the
+        // plain build targets baseline x86-64), without `unsafe` here: pulp's dispatch compiles
+        // the inlined layers once per instruction set. Same operations, same order, same result.
+        pulp::Arch::new().dispatch(
+            #[inline(always)]
+            || self.act2_inline(obs),
+        )
+    }
+
+    #[inline(always)]
+    fn act2_inline(&self, obs: [[f64; OBS]; 2]) -> [f64; 2] {
         let x = obs.map(|o| core::array::from_fn(|i| o[i] as f32 * self.scale[i]));
         let h1 = layer(&self.w1t, &self.b1, &x);
         let h2 = layer(&self.w2t, &self.b2, &h1);
@@ -351,28 +374,33 @@ impl Actor {
     }
 }
 
-/// `relu(W x + b)` for two inputs, with `W` given transposed; zero inputs (half of a ReLU layer's)
-/// are skipped.
-fn layer<const IN: usize>(
-    wt: &[[f32; HIDDEN]; IN],
-    b: &[f32; HIDDEN],
-    x: &[[f32; IN]; 2],
-) -> [[f32; HIDDEN]; 2] {
-    let (mut y0, mut y1) = (*b, *b);
-    for (i, row) in wt.iter().enumerate() {
-        let (a0, a1) = (x[0][i], x[1][i]);
-        if a0 == 0.0 && a1 == 0.0 {
-            continue;
+/// `relu(W x + b)` for two inputs, with `W` given transposed and blocked; zero inputs (half of a
+/// ReLU layer's) are skipped.
+#[inline(always)]
+fn layer<const IN: usize>(wt: &Blocked<IN>, b: &[f32; HIDDEN], x: &[[f32; IN]; 2]) -> [[f32; HIDDEN]; 2] {
+    let mut y = [[0.0f32; HIDDEN]; 2];
+    for blk in 0..BLOCKS {
+        let range = blk * BLOCK..(blk + 1) * BLOCK;
+        let mut acc0 = [0.0f32; BLOCK];
+        acc0.copy_from_slice(&b[range.clone()]);
+        let mut acc1 = acc0;
+        for (rows, (&a0, &a1)) in wt.iter().zip(x[0].iter().zip(&x[1])) {
+            if a0 == 0.0 && a1 == 0.0 {
+                continue;
+            }
+            let w = &rows[blk];
+            for j in 0..BLOCK {
+                acc0[j] += a0 * w[j];
+                acc1[j] += a1 * w[j];
+            }
         }
-        for ((o0, o1), w) in y0.iter_mut().zip(y1.iter_mut()).zip(row) {
-            *o0 += a0 * w;
-            *o1 += a1 * w;
+        for (out, acc) in y.iter_mut().zip([acc0, acc1]) {
+            for (o, v) in out[range.clone()].iter_mut().zip(acc) {
+                *o = v.max(0.0);
+            }
         }
     }
-    for v in y0.iter_mut().chain(y1.iter_mut()) {
-        *v = v.max(0.0);
-    }
-    [y0, y1]
+    y
 }
 
 #[cfg(test)]
