@@ -290,7 +290,7 @@ impl PolicyFile {
 const BLOCK: usize = 20;
 /// Blocks per hidden layer.
 const BLOCKS: usize = HIDDEN / BLOCK;
-const _: () = assert!(HIDDEN % BLOCK == 0);
+const _: () = assert!(HIDDEN.is_multiple_of(BLOCK));
 
 /// A hidden layer's weights, transposed (`in x out`) and cut into output blocks.
 type Blocked<const IN: usize> = [[[f32; BLOCK]; BLOCKS]; IN];
