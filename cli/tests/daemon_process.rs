@@ -526,8 +526,15 @@ fn gnss_imu_pose_is_corrected_by_the_lever_arm() {
     let heading = std::f64::consts::FRAC_PI_2;
     let _sensors = FakeSensors::start(&d.ipc, Source::GnssImu { x: 10.0, y: 20.0, heading });
     let mut obs = Observer::new(&d.ipc);
-    obs.until(Duration::from_secs(2), |_, s| s.hold_causes == 0 && s.pose[1].is_finite());
-    let s = *obs.seen_status.last().unwrap();
+    // The pose of the new source (the reload may land a few cycles after the first healthy pose
+    // of the old one): the antenna position moved by the lever arm, rotated by the heading.
+    let corrected = |s: &ControllerStatus| {
+        (s.pose[0] - heading).abs() < 1e-12
+            && (s.pose[1] - 10.1).abs() < 1e-9
+            && (s.pose[2] - 19.8).abs() < 1e-9
+    };
+    obs.until(Duration::from_secs(3), |_, s| s.hold_causes == 0 && corrected(s));
+    let s = *obs.seen_status.iter().rev().find(|s| corrected(s)).unwrap();
     assert!((s.pose[0] - heading).abs() < 1e-12);
     assert!((s.pose[1] - 10.1).abs() < 1e-9 && (s.pose[2] - 19.8).abs() < 1e-9, "{:?}", s.pose);
     assert_eq!(s.pose[3], 0.3, "z from the robot's body height");
