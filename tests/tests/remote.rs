@@ -262,15 +262,14 @@ fn an_all_zero_remote_block_changes_nothing_and_a_garbled_one_holds_and_never_re
 /// `obqac fake-remote --config FILE ARGS...` started against the stack (it holds its input for
 /// `--for` seconds, then releases and exits).
 fn fake_remote(h: &Hil, args: &[&str]) -> Child {
-    Command::new(obqac::stack::test_binary("obqac"))
-        .arg("fake-remote")
-        .arg("--config")
-        .arg(&h.stack.config_path)
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+    fake_remote_command(h, args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap()
+}
+
+/// `obqac fake-remote --config FILE ARGS...`, not started yet.
+fn fake_remote_command(h: &Hil, args: &[&str]) -> Command {
+    let mut cmd = Command::new(obqac::stack::test_binary("obqac"));
+    cmd.arg("fake-remote").arg("--config").arg(&h.stack.config_path).args(args);
+    cmd
 }
 
 /// Waits (polling the stack) for `child` to exit 0 within 10 s.
@@ -293,18 +292,10 @@ fn obqac_fake_remote_presses_pause_and_resume_and_moves_a_stick_on_the_fake_go1(
     let _x = common::exclusive();
     let mut h = launch("remote_cli");
     // a name that is no button is refused before anything is sent (exit status 2)
-    let out = Command::new(obqac::stack::test_binary("obqac"))
-        .args(["fake-remote", "--press", "L1+NOPE", "--config"])
-        .arg(&h.stack.config_path)
-        .output()
-        .unwrap();
+    let out = fake_remote_command(&h, &["--press", "L1+NOPE"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("`NOPE` is not a button name"));
-    let out = Command::new(obqac::stack::test_binary("obqac"))
-        .args(["fake-remote", "--sticks", "0,0.5", "--config"])
-        .arg(&h.stack.config_path)
-        .output()
-        .unwrap();
+    let out = fake_remote_command(&h, &["--sticks", "0,0.5"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("4 values"));
     assert_eq!(status(&h).remote_buttons, 0, "nothing was sent");

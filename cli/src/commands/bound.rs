@@ -229,7 +229,7 @@ fn table(exp: &Experiment, trials: &[BoundTrial]) -> String {
             t.bound.xi,
             t.bound.pi,
             reach,
-            format!("{:?}", t.status).to_lowercase(),
+            t.status.name().to_string(),
             t.sqp_iterations,
             t.solve_s,
             ratios.join(", ")

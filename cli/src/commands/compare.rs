@@ -570,10 +570,9 @@ fn ratio_cell(st: Stat) -> String {
 
 /// How the bounds' SQP ended and what they cost.
 fn bound_note(b: &CompareBound) -> String {
-    let mut statuses: Vec<(String, usize)> = Vec::new();
+    let mut statuses: Vec<(&str, usize)> = Vec::new();
     for t in &b.trials {
-        let name = serde_json::to_value(t.status).ok().and_then(|v| v.as_str().map(String::from));
-        let name = name.unwrap_or_default();
+        let name = t.status.name();
         match statuses.iter_mut().find(|(n, _)| *n == name) {
             Some((_, c)) => *c += 1,
             None => statuses.push((name, 1)),

@@ -54,6 +54,18 @@ pub enum BoundStatus {
     QpFailed,
 }
 
+impl BoundStatus {
+    /// The name as in the JSON (`converged`, `iteration_limit`, `no_decrease`, `qp_failed`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Converged => "converged",
+            Self::IterationLimit => "iteration_limit",
+            Self::NoDecrease => "no_decrease",
+            Self::QpFailed => "qp_failed",
+        }
+    }
+}
+
 /// The outcome of one bound computation.
 #[derive(Debug, Clone)]
 pub struct Bound {
