@@ -257,12 +257,20 @@ impl Drop for FakeSensors {
 }
 
 /// Subscribes to the daemon's commands and status.
+/// A drain this long after the previous one may have lost samples (4 buffered cycles of 50 ms,
+/// less a margin for the daemon's own lateness).
+const LATE_DRAIN: Duration = Duration::from_millis(150);
+
 struct Observer {
     commands: TopicSubscriber<VelocityCommand>,
     status: TopicSubscriber<ControllerStatus>,
     _node: iceoryx2::node::Node<obqac_ipc::services::Svc>,
     seen_cmd: Vec<VelocityCommand>,
     seen_status: Vec<ControllerStatus>,
+    last_drain: Option<Instant>,
+    /// Indices into `seen_cmd` of the first command drained after the observer itself was late:
+    /// a descheduled test process can lose samples there (the buffer covers 4 cycles).
+    late_at: Vec<usize>,
 }
 
 impl Observer {
@@ -274,6 +282,24 @@ impl Observer {
             _node: node,
             seen_cmd: Vec::new(),
             seen_status: Vec::new(),
+            last_drain: None,
+            late_at: Vec::new(),
+        }
+    }
+
+    /// Asserts that the daemon published a command every cycle: consecutive sequence numbers,
+    /// except right after a drain of ours that came later than the subscriber buffer covers.
+    fn assert_no_missing_command(&self) {
+        for (i, w) in self.seen_cmd.windows(2).enumerate() {
+            if w[1].seq != w[0].seq + 1 {
+                assert!(
+                    self.late_at.contains(&(i + 1)),
+                    "a cycle is missing: seq {} after {}",
+                    w[1].seq,
+                    w[0].seq
+                );
+                assert!(w[1].seq > w[0].seq, "sequence went back: {} after {}", w[1].seq, w[0].seq);
+            }
         }
     }
 
@@ -282,6 +308,11 @@ impl Observer {
         let end = Instant::now() + d;
         let (mut c, mut s) = (Vec::new(), Vec::new());
         while Instant::now() < end {
+            let now = Instant::now();
+            if self.last_drain.is_some_and(|t| now - t > LATE_DRAIN) {
+                self.late_at.push(self.seen_cmd.len() + c.len());
+            }
+            self.last_drain = Some(now);
             self.commands.drain(|x| c.push(x)).unwrap();
             self.status.drain(|x| s.push(x)).unwrap();
             std::thread::sleep(Duration::from_millis(5));
@@ -322,18 +353,16 @@ fn commands_at_ts_hold_until_ctl_start_then_track() {
     // one command per period on the grid: no cycle missing, the typical interval is Ts and the
     // grid does not drift. (Single intervals are not bounded: on a loaded machine a SCHED_OTHER
     // wake-up can be tens of ms late; the lateness rule is tested in deadline_rules.rs.)
+    obs.assert_no_missing_command();
     let mut intervals: Vec<u64> = cmds
         .windows(2)
-        .map(|w| {
-            assert_eq!(w[1].seq, w[0].seq + 1, "a cycle is missing");
-            w[1].t_computed_ns - w[0].t_computed_ns
-        })
+        .map(|w| w[1].t_computed_ns.saturating_sub(w[0].t_computed_ns) / (w[1].seq - w[0].seq).max(1))
         .collect();
     intervals.sort_unstable();
     let median = intervals[intervals.len() / 2];
     assert!(median.abs_diff(TS) < 2_000_000, "median interval {median} ns");
     let span = cmds.last().unwrap().t_computed_ns - cmds[0].t_computed_ns;
-    let mean = span as f64 / (cmds.len() - 1) as f64;
+    let mean = span as f64 / (cmds.last().unwrap().seq - cmds[0].seq) as f64;
     assert!((mean / TS as f64 - 1.0).abs() < 0.05, "mean period {mean} ns");
     for c in &cmds {
         assert_eq!(c.valid_until_ns - c.t_computed_ns, 2 * TS);
@@ -478,10 +507,7 @@ fn invalid_sighup_keeps_the_old_config_and_repeated_reloads_miss_no_deadline() {
     assert_eq!(after.status.overruns, before.status.overruns, "a reload made the loop miss a deadline");
     assert_eq!(after.status.missed_cycles, 0);
     assert_eq!(ControllerState::from_u8(after.status.state), ControllerState::Tracking);
-    let cmds = &obs.seen_cmd;
-    for w in cmds.windows(2) {
-        assert_eq!(w[1].seq, w[0].seq + 1);
-    }
+    obs.assert_no_missing_command();
     assert!(d.log().contains("controller.core changed"), "{}", d.log());
 }
 

@@ -285,27 +285,36 @@ impl PolicyFile {
     }
 }
 
-/// Outputs per block of a hidden layer: a block's accumulators for both inputs (2 x 20 floats)
-/// stay in vector registers while the layer's inputs stream past.
-const BLOCK: usize = 20;
-/// Blocks per hidden layer.
-const BLOCKS: usize = HIDDEN / BLOCK;
-const _: () = assert!(HIDDEN.is_multiple_of(BLOCK));
+/// Floats per vector chunk: one AVX register, two NEON or SSE registers.
+const LANES: usize = 8;
+/// Chunks per padded hidden layer: `HIDDEN` rounded up to whole chunks (104 outputs, the last
+/// four always zero).
+const CHUNKS: usize = HIDDEN.div_ceil(LANES);
+/// The chunks of a layer are computed in two groups (7 + 6): a group's accumulators for both
+/// inputs (2 x 7 registers of 8 floats) stay in vector registers while the layer's inputs
+/// stream past, and 14 independent sums keep the adders busy instead of waiting on one sum.
+const GROUP_A: usize = 7;
+const GROUP_B: usize = CHUNKS - GROUP_A;
 
-/// A hidden layer's weights, transposed (`in x out`) and cut into output blocks.
-type Blocked<const IN: usize> = [[[f32; BLOCK]; BLOCKS]; IN];
+/// A hidden layer's outputs (or a padded bias), in chunks.
+type Chunked = [[f32; LANES]; CHUNKS];
+/// A hidden layer's weights, transposed (`in x out`): row `i` holds input `i`'s weight into
+/// every output, padded with zeros.
+type Transposed<const IN: usize> = [Chunked; IN];
+/// Inputs of the second and third layers: the previous layer's padded outputs.
+const PADDED: usize = CHUNKS * LANES;
 
-/// The actor ready to evaluate: fixed-size arrays, hidden layers stored transposed and blocked
-/// ([`Blocked`]) so each block of outputs is a register-resident sum of scaled weight rows that
-/// the compiler vectorises.
+/// The actor ready to evaluate: fixed-size arrays, hidden layers stored transposed and padded
+/// ([`Transposed`]) so each group of outputs is a register-resident sum of scaled weight rows
+/// that the compiler vectorises.
 #[derive(Clone, PartialEq)]
 pub struct Actor {
-    w1t: Blocked<OBS>,
-    b1: [f32; HIDDEN],
-    w2t: Blocked<HIDDEN>,
-    b2: [f32; HIDDEN],
-    w3t: Blocked<HIDDEN>,
-    b3: [f32; HIDDEN],
+    w1t: Transposed<OBS>,
+    b1: Chunked,
+    w2t: Transposed<PADDED>,
+    b2: Chunked,
+    w3t: Transposed<PADDED>,
+    b3: Chunked,
     w4: [f32; HIDDEN],
     b4: f32,
     scale: [f32; OBS],
@@ -315,31 +324,32 @@ pub struct Actor {
 impl Actor {
     /// Copies checked weights into place (once, at load).
     pub fn new(a: &ActorWeights, scaling: &Scaling) -> Box<Self> {
+        let zero = [[0.0; LANES]; CHUNKS];
         let mut m = Box::new(Self {
-            w1t: [[[0.0; BLOCK]; BLOCKS]; OBS],
-            b1: [0.0; HIDDEN],
-            w2t: [[[0.0; BLOCK]; BLOCKS]; HIDDEN],
-            b2: [0.0; HIDDEN],
-            w3t: [[[0.0; BLOCK]; BLOCKS]; HIDDEN],
-            b3: [0.0; HIDDEN],
+            w1t: [zero; OBS],
+            b1: zero,
+            w2t: [zero; PADDED],
+            b2: zero,
+            w3t: [zero; PADDED],
+            b3: zero,
             w4: [0.0; HIDDEN],
             b4: a.b4[0],
             scale: scaling.observation.map(|s| s as f32),
             action_max: scaling.action_max_mps2,
         });
         for o in 0..HIDDEN {
-            let (blk, j) = (o / BLOCK, o % BLOCK);
+            let (c, l) = (o / LANES, o % LANES);
             for i in 0..OBS {
-                m.w1t[i][blk][j] = a.w1[o * OBS + i];
+                m.w1t[i][c][l] = a.w1[o * OBS + i];
             }
             for i in 0..HIDDEN {
-                m.w2t[i][blk][j] = a.w2[o * HIDDEN + i];
-                m.w3t[i][blk][j] = a.w3[o * HIDDEN + i];
+                m.w2t[i][c][l] = a.w2[o * HIDDEN + i];
+                m.w3t[i][c][l] = a.w3[o * HIDDEN + i];
             }
+            m.b1[c][l] = a.b1[o];
+            m.b2[c][l] = a.b2[o];
+            m.b3[c][l] = a.b3[o];
         }
-        m.b1.copy_from_slice(&a.b1);
-        m.b2.copy_from_slice(&a.b2);
-        m.b3.copy_from_slice(&a.b3);
         m.w4.copy_from_slice(&a.w4);
         m
     }
@@ -347,25 +357,12 @@ impl Actor {
     /// The accelerations (m/s^2) for two observations at once (the body x and y axes share one
     /// agent, so each weight is loaded once for both).
     pub fn act2(&self, obs: [[f64; OBS]; 2]) -> [f64; 2] {
-        // The widest vector unit this CPU has (AVX2 and FMA where present, detected once; the
-        // plain build targets baseline x86-64), without `unsafe` here: pulp's dispatch compiles
-        // the inlined layers once per instruction set. Same operations, same order, same result.
-        pulp::Arch::new().dispatch(
-            #[inline(always)]
-            || self.act2_inline(obs),
-        )
-    }
-
-    #[inline(always)]
-    fn act2_inline(&self, obs: [[f64; OBS]; 2]) -> [f64; 2] {
-        let x = obs.map(|o| core::array::from_fn(|i| o[i] as f32 * self.scale[i]));
-        let h1 = layer(&self.w1t, &self.b1, &x);
-        let h2 = layer(&self.w2t, &self.b2, &h1);
-        let h3 = layer(&self.w3t, &self.b3, &h2);
-        h3.map(|h| {
-            let z: f32 = self.b4 + h.iter().zip(&self.w4).map(|(a, b)| a * b).sum::<f32>();
-            f64::from(z.tanh()) * self.action_max
-        })
+        // The widest vector unit this CPU has (AVX2 where present, detected once; the plain build
+        // targets baseline x86-64), without `unsafe` here: pulp compiles `Forward::with_simd`,
+        // inlined whole, once per instruction set. The arithmetic is the same everywhere (products
+        // and sums rounded separately, in the same order), so every CPU gives the same actions
+        // and training is reproducible across machines.
+        pulp::Arch::new().dispatch(Forward { actor: self, obs })
     }
 
     /// The acceleration for one observation.
@@ -374,35 +371,72 @@ impl Actor {
     }
 }
 
-/// `relu(W x + b)` for two inputs, with `W` given transposed and blocked; zero inputs (half of a
-/// ReLU layer's) are skipped.
+/// One forward pass of both observations, as a [`pulp::WithSimd`] operation: everything below
+/// `with_simd` is `#[inline(always)]`, so it is compiled inside pulp's target-feature function.
+/// (A closure is not: it stays a call compiled for the baseline instruction set.)
+struct Forward<'a> {
+    actor: &'a Actor,
+    obs: [[f64; OBS]; 2],
+}
+
+impl pulp::WithSimd for Forward<'_> {
+    type Output = [f64; 2];
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> [f64; 2] {
+        let m = self.actor;
+        let x: [[f32; OBS]; 2] = self.obs.map(|o| core::array::from_fn(|i| o[i] as f32 * m.scale[i]));
+        let h1 = layer(&m.w1t, &m.b1, [&x[0], &x[1]]);
+        let h2 = layer(&m.w2t, &m.b2, [h1[0].as_flattened(), h1[1].as_flattened()]);
+        let h3 = layer(&m.w3t, &m.b3, [h2[0].as_flattened(), h2[1].as_flattened()]);
+        h3.map(|h| {
+            // the trainer's order: one running sum from -0.0, as `Iterator::sum` does
+            let mut z = -0.0f32;
+            for (a, b) in h.as_flattened().iter().zip(&m.w4) {
+                z += a * b;
+            }
+            f64::from((m.b4 + z).tanh()) * m.action_max
+        })
+    }
+}
+
+/// `relu(W x + b)` for two inputs, with `W` given transposed; zero inputs (half of a ReLU
+/// layer's, and the padding) are skipped.
 #[inline(always)]
-fn layer<const IN: usize>(wt: &Blocked<IN>, b: &[f32; HIDDEN], x: &[[f32; IN]; 2]) -> [[f32; HIDDEN]; 2] {
-    let mut y = [[0.0f32; HIDDEN]; 2];
-    for blk in 0..BLOCKS {
-        let range = blk * BLOCK..(blk + 1) * BLOCK;
-        let mut acc0 = [0.0f32; BLOCK];
-        acc0.copy_from_slice(&b[range.clone()]);
-        let mut acc1 = acc0;
-        for (rows, (&a0, &a1)) in wt.iter().zip(x[0].iter().zip(&x[1])) {
-            if a0 == 0.0 && a1 == 0.0 {
-                continue;
-            }
-            let w = &rows[blk];
-            for j in 0..BLOCK {
-                acc0[j] += a0 * w[j];
-                acc1[j] += a1 * w[j];
-            }
-        }
-        for (out, acc) in y.iter_mut().zip([acc0, acc1]) {
-            for (o, v) in out[range.clone()].iter_mut().zip(acc) {
-                *o = v.max(0.0);
-            }
-        }
+fn layer<const IN: usize>(wt: &Transposed<IN>, b: &Chunked, x: [&[f32]; 2]) -> [Chunked; 2] {
+    let mut y = [*b; 2];
+    group::<IN, 0, GROUP_A>(wt, x, &mut y);
+    group::<IN, GROUP_A, GROUP_B>(wt, x, &mut y);
+    for v in y.as_flattened_mut().as_flattened_mut() {
+        *v = v.max(0.0);
     }
     y
 }
 
+/// Chunks `FIRST..FIRST + G` of a layer's outputs: `y += sum_i x_i W^T_i`, in input order.
+#[inline(always)]
+fn group<const IN: usize, const FIRST: usize, const G: usize>(
+    wt: &Transposed<IN>,
+    x: [&[f32]; 2],
+    y: &mut [Chunked; 2],
+) {
+    let mut acc: [[[f32; LANES]; G]; 2] = [0, 1].map(|k| core::array::from_fn(|g| y[k][FIRST + g]));
+    for (row, (&a0, &a1)) in wt.iter().zip(x[0].iter().zip(x[1])) {
+        if a0 == 0.0 && a1 == 0.0 {
+            continue;
+        }
+        for g in 0..G {
+            let w = &row[FIRST + g];
+            for l in 0..LANES {
+                acc[0][g][l] += a0 * w[l];
+                acc[1][g][l] += a1 * w[l];
+            }
+        }
+    }
+    for (out, acc) in y.iter_mut().zip(acc) {
+        out[FIRST..FIRST + G].copy_from_slice(&acc);
+    }
+}
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -437,6 +471,48 @@ mod tests {
         assert!(e.contains("seedx"), "{e}");
         let e = PolicyFile::load(Path::new("/nonexistent/p.toml")).unwrap_err().to_string();
         assert!(e.starts_with("RL policy /nonexistent/p.toml: cannot be read"), "{e}");
+    }
+
+    /// The actor in the trainer's layout (`out x in`, row-major), one product and one sum at a
+    /// time in input order: the arithmetic the shipped policy was trained with.
+    fn plain(a: &ActorWeights, scaling: &Scaling, obs: [f64; OBS]) -> f64 {
+        fn dense(w: &[f32], b: &[f32], x: &[f32], relu: bool) -> Vec<f32> {
+            let n = x.len();
+            b.iter()
+                .enumerate()
+                .map(|(o, &b)| {
+                    let mut acc = b;
+                    for (i, &xi) in x.iter().enumerate().filter(|&(_, &xi)| xi != 0.0) {
+                        acc += xi * w[o * n + i];
+                    }
+                    if relu { acc.max(0.0) } else { acc }
+                })
+                .collect()
+        }
+        let x: Vec<f32> = (0..OBS).map(|i| obs[i] as f32 * scaling.observation[i] as f32).collect();
+        let h = dense(&a.w1, &a.b1, &x, true);
+        let h = dense(&a.w2, &a.b2, &h, true);
+        let h = dense(&a.w3, &a.b3, &h, true);
+        let z = a.b4[0] + h.iter().zip(&a.w4).map(|(a, b)| a * b).sum::<f32>();
+        f64::from(z.tanh()) * scaling.action_max_mps2
+    }
+
+    #[test]
+    fn the_vectorised_pass_equals_the_plain_one_bit_for_bit() {
+        let p = shipped();
+        let a = Actor::new(&p.actor, &p.scaling);
+        let mut seed = 0x9e37_79b9_u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            f64::from(seed) / f64::from(u32::MAX) * 4.0 - 2.0
+        };
+        for _ in 0..500 {
+            let (e, v, i) = (next(), next() * 0.2, next() * 0.5);
+            let o = [e, v, e, i];
+            assert_eq!(a.act(o).to_bits(), plain(&p.actor, &p.scaling, o).to_bits(), "{o:?}");
+        }
     }
 
     #[test]
