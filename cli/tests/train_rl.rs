@@ -9,7 +9,11 @@ use std::process::{Command, Output};
 use obqac_core::control::rl::policy::PolicyFile;
 
 fn obqac(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_obqac")).args(args).output().expect("obqac runs")
+    Command::new(env!("CARGO_BIN_EXE_obqac"))
+        .args(args)
+        .env_remove("RAYON_NUM_THREADS")
+        .output()
+        .expect("obqac runs")
 }
 
 fn dir(name: &str) -> PathBuf {
@@ -19,8 +23,9 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
-/// Trains 6 episodes of 200 steps with an update every step into `dir`; returns the policy path.
-fn tiny_run(dir: &Path, seed: &str) -> PathBuf {
+/// Trains 6 episodes of 200 steps with an update every step into `dir` on `threads` threads;
+/// returns the policy path.
+fn tiny_run(dir: &Path, seed: &str, threads: &str) -> PathBuf {
     let out = dir.join("policy.toml");
     let o = obqac(&[
         "train",
@@ -35,6 +40,8 @@ fn tiny_run(dir: &Path, seed: &str) -> PathBuf {
         "3",
         "--seed",
         seed,
+        "--threads",
+        threads,
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -55,7 +62,7 @@ fn actor_losses(csv: &Path) -> Vec<f64> {
 #[test]
 fn a_tiny_run_learns_writes_and_reproduces_its_policy() {
     let d = dir("tiny");
-    let policy = tiny_run(&d, "5");
+    let policy = tiny_run(&d, "5", "1");
     let losses = actor_losses(&d.join("policy.curve.csv"));
     assert_eq!(losses.len(), 6, "{losses:?}");
     assert!(losses[5] < losses[0] - 0.1, "the actor's loss does not fall: {losses:?}");
@@ -66,9 +73,10 @@ fn a_tiny_run_learns_writes_and_reproduces_its_policy() {
     assert_eq!(p.to_text(), text, "the file round-trips");
     assert_eq!((p.training.seed, p.training.episodes, p.training.episode_steps), (5, 6, 200));
 
-    let again = tiny_run(&dir("tiny_again"), "5");
+    // the same seed on two threads: the same file (the thread count changes the speed only)
+    let again = tiny_run(&dir("tiny_again"), "5", "2");
     assert_eq!(std::fs::read_to_string(again).unwrap(), text, "not reproduced from the seed");
-    let other = tiny_run(&dir("tiny_other"), "6");
+    let other = tiny_run(&dir("tiny_other"), "6", "1");
     assert_ne!(std::fs::read_to_string(other).unwrap(), text, "the seed changes nothing");
 
     // The trained file drives the simulator.

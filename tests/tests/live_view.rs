@@ -277,6 +277,7 @@ fn a_slow_and_a_vanished_client_neither_grow_memory_nor_stall_the_view() {
 /// `obqac demo --live`: the demo starts `obqac-live` beside its stack and prints the URL; a real
 /// client connects to that URL and is advertised every channel of the view, and receives the
 /// controller's state. The demo then ends on its own (`--duration`) and cleans up its prefix.
+/// It runs the RL agent (`--controller rl`), so the demo's controller choice reaches the daemon.
 #[test]
 fn demo_live_starts_the_live_view_and_prints_its_url() {
     let _one = common::exclusive();
@@ -289,7 +290,7 @@ fn demo_live_starts_the_live_view_and_prints_its_url() {
     let config = out.join("live.toml");
     std::fs::write(&config, format!("[live]\nbind_addr = \"127.0.0.1:{port}\"\nrate_hz = 10.0\n")).unwrap();
     let mut demo = std::process::Command::new(obqac::stack::test_binary("obqac"))
-        .args(["demo", "--live", "--no-build", "--duration", "6", "--out"])
+        .args(["demo", "--live", "--no-build", "--controller", "rl", "--duration", "6", "--out"])
         .arg(out.join("run"))
         .arg("--config")
         .arg(&config)
@@ -360,6 +361,16 @@ fn demo_live_starts_the_live_view_and_prints_its_url() {
     reader.join().unwrap();
     lines.extend(rx.try_iter());
     assert!(status.success(), "obqac demo: {status}\n{}", lines.join("\n"));
+    let metrics: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run").join("metrics.json")).unwrap())
+            .unwrap();
+    assert_eq!(metrics["controller"], "rl", "{metrics}");
+    let daemon_log =
+        std::fs::read_to_string(out.join("run").join("obqac-controller.log")).unwrap_or_default();
+    assert!(
+        daemon_log.contains("obqac-controller ready: rl at"),
+        "the daemon runs another controller:\n{daemon_log}"
+    );
     drop(guard);
     let _ = std::fs::remove_dir_all(&out);
 }

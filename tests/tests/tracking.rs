@@ -6,7 +6,7 @@ mod common;
 
 use std::time::Duration;
 
-use obqac_core::analysis::metrics::{self, Metrics};
+use obqac_core::analysis::metrics::{self, Metrics, StepRecord};
 use obqac_core::control::Controller;
 use obqac_core::model::Control;
 use obqac_core::sim::Scenario;
@@ -28,13 +28,15 @@ fn pure_sim(h: &common::Hil) -> (Metrics, f64) {
     (run.metrics, 1.0 - worst)
 }
 
-fn track_and_compare(name: &str, scenario: Scenario) {
+/// Tracks one lap of `scenario` through the stack (with `extra` TOML laid over the HIL set-up)
+/// and compares it with the pure simulation of the same start; returns the lap's log.
+fn track_and_compare(name: &str, scenario: Scenario, extra: &str) -> Vec<StepRecord> {
     let _one_stack_at_a_time = common::exclusive();
     // Generous freshness and lateness limits: this test checks frames, signs and units along the
     // chain; the fault tests check the watchdogs. One hold on a loaded machine (the robot brakes and
     // must re-accelerate within the rate limits) would spoil the figures.
     let relaxed = "[controller]\nmax_lateness_s = 0.05\nbudget_s = 0.05\nimu_max_age_s = 0.6\ngnss_max_age_s = 1.0\nrobot_max_age_s = 1.0\n[bridge]\nlink_loss_timeout_s = 1.0\n";
-    let mut h = common::launch(name, scenario, &[relaxed], 3);
+    let mut h = common::launch(name, scenario, &[relaxed, extra], 3);
     h.start_tracking();
     let k = h.exp.reference.last_index;
     let secs = k as f64 * h.exp.ts() + 30.0;
@@ -58,8 +60,15 @@ fn track_and_compare(name: &str, scenario: Scenario) {
         hil.rms_pos_err_m,
         sim.rms_pos_err_m
     );
-    let (hr, sr) =
-        (hil.reach_step.expect("HIL never reached the path"), sim.reach_step.expect("sim never reached"));
+    let Some(sr) = sim.reach_step else {
+        // A controller that never reaches the path in the simulator (the RL agent) must not in
+        // the stack either; its errors were compared above.
+        assert_eq!(hil.reach_step, None, "HIL reached the path, the simulator did not");
+        let log = log.to_vec();
+        finish(h, &log);
+        return log;
+    };
+    let hr = hil.reach_step.expect("HIL never reached the path");
     // The reach step is the last crossing of a threshold. It is a stable figure only when the
     // errors after it stay clear of the thresholds; on the lemniscate with a 0.1 s lag the heading
     // error at the lobes comes within a few mrad of 0.05 rad, and one noisy sample moves the reach
@@ -68,6 +77,13 @@ fn track_and_compare(name: &str, scenario: Scenario) {
     if margin > 0.2 {
         assert!(rel(hr as f64, sr as f64) < 0.10, "reach step {hr} vs sim {sr}");
     }
+    let log = log.to_vec();
+    finish(h, &log);
+    log
+}
+
+/// The checks every run ends with: the commands inside both boxes, a clean shutdown.
+fn finish(mut h: common::Hil, log: &[StepRecord]) {
     // The controller's commands respect both boxes; a deadline hold (zero velocity at once, by
     // design) is the only allowed jump, so steps next to a hold are left out of this check.
     let limits = h.exp.control.limits.limits();
@@ -78,17 +94,27 @@ fn track_and_compare(name: &str, scenario: Scenario) {
         .filter(|v| v.velocity + v.rate > 0)
         .count();
     assert_eq!(jumps, 0, "commands outside the velocity or rate box");
-    eprintln!("{name}: {} hold cycles during tracking", hil.fallbacks);
+    eprintln!("{} hold cycles during tracking", log.iter().filter(|r| r.fallback).count());
     let bad = h.stack.shutdown(Duration::from_secs(3));
     assert!(bad.is_empty(), "unclean exits: {bad:?}");
 }
 
 #[test]
 fn field_circle_tracks_like_the_simulator() {
-    track_and_compare("circle", Scenario::FieldCircle);
+    track_and_compare("circle", Scenario::FieldCircle, "");
+}
+
+/// The RL agent through the whole stack (`controller.kind = "rl"`, the shipped policy compiled
+/// into the daemon): it moves the robot as it does in `obqac sim` (same Xi and RMS error within
+/// 25 %), never commands a yaw rate (the authors' structure), and never reaches the path.
+#[test]
+fn the_rl_agent_tracks_the_field_circle_like_the_simulator() {
+    let log = track_and_compare("rl", Scenario::FieldCircle, "[controller]\nkind = \"rl\"\n");
+    assert!(log.iter().all(|r| r.u[0] == 0.0 && r.u[3] == 0.0), "the agent commanded a yaw rate or vz");
+    assert!(log.iter().any(|r| r.u[1].hypot(r.u[2]) > 0.1), "the agent never moved the robot");
 }
 
 #[test]
 fn field_lemniscate_tracks_like_the_simulator() {
-    track_and_compare("lemniscate", Scenario::FieldLemniscate);
+    track_and_compare("lemniscate", Scenario::FieldLemniscate, "");
 }

@@ -71,6 +71,25 @@ pub struct TrainRlArgs {
     /// Critic learning rate (Adam).
     #[arg(long, default_value_t = 1e-3)]
     pub critic_lr: f64,
+    /// Threads of the network library's matrix products. The networks are small (64 x 100):
+    /// with 2 threads a run took 1.5 x the wall time of 1 and 2900 x the context switches, for
+    /// the same result bit for bit. `RAYON_NUM_THREADS` in the environment wins over this.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub threads: u16,
+}
+
+/// Sets the thread count of candle's CPU matrix products (it reads `RAYON_NUM_THREADS` at every
+/// product), unless the environment already sets it.
+///
+/// Call it from `main` before any thread exists: changing the environment is only sound while
+/// the process is single-threaded.
+pub fn set_threads(cmd: &TrainCommand) {
+    let TrainCommand::Rl(a) = cmd;
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // SAFETY: called from `main` before any other thread is spawned (the documented
+        // precondition), so no thread reads or writes the environment concurrently.
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string()) };
+    }
 }
 
 /// Runs `obqac train ...`.
