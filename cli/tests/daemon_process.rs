@@ -792,8 +792,9 @@ fn the_largest_reference_and_a_burst_of_reloads_stay_within_the_stated_memory_bo
     assert_eq!(r.reload_failures, 0, "{}", d.log());
     let peak = peak_rss_kib(d.pid());
     eprintln!("peak RSS with the largest reference: {peak} KiB");
-    // README: at most 100 MiB whatever the configuration
-    assert!(peak < 100 * 1024, "peak RSS {peak} KiB");
+    // README: at most 128 MiB whatever the configuration (five configurations of at most 16 MB
+    // of reference each, one being built, the process itself)
+    assert!(peak < 128 * 1024, "peak RSS {peak} KiB");
 }
 
 /// `obqac-controller` speaks the systemd protocol on a real `NOTIFY_SOCKET`: `READY=1` once the
