@@ -660,14 +660,14 @@ pub const OBQAC_KEYS: Keys = Keys {
         ),
         key(
             "brake_gain_heading",
-            Some("1.0"),
+            Some("0.5"),
             Allowed::positive(100.0),
             Apply::Reload,
             "Braking law: linear heading gain near the path, 1/s",
         ),
         key(
             "brake_accel_fraction",
-            Some("0.7"),
+            Some("0.6"),
             Allowed::positive(1.0),
             Apply::Reload,
             "Braking law: fraction of limits.accel_max its braking curves assume",

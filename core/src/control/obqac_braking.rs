@@ -1,11 +1,14 @@
 //! The braking-aware correction of OBQAC (`[obqac] law = "braking"`): the same single-step QP,
 //! with the authors' linear correction `(1 - k) e / Ts` replaced by two things.
 //!
-//! - A square-root controller (the shape flight controllers use for acceleration-limited
-//!   position control): linear with gain `p` near the path and on the braking curve
-//!   `sqrt(2 a |e|)` far from it, so the robot approaches as fast as it can still brake from.
+//! - A square-root-controller shape (the one flight controllers use for acceleration-limited
+//!   position control): linear with gain `p` near the path and, far from it, on the exact
+//!   discrete-time braking curve ([`discrete_braking_speed`]: the fastest speed from which the
+//!   rate box, applied step by step with period `Ts`, still stops at the target; about
+//!   `sqrt(2 a |e|) - a Ts / 2`), so the robot approaches as fast as it can still brake from.
 //!   `a` is a fraction of the acceleration the rate box allows in the error's body-frame
-//!   direction (position) or about the yaw axis (heading).
+//!   direction (position) or about the yaw axis (heading). [`sqrt_controller`] is the
+//!   continuous-time curve the law used before (kept for comparison).
 //! - An intercept: the earliest preview point `P_{k+j}` the robot can reach in `j` steps given
 //!   its speed and acceleration limits. The law then tracks the virtual point
 //!   `P_{k+j-1} - (j - 1) Ts nu_j` moving with the reference velocity `nu_j` there, i.e. it aims
@@ -40,8 +43,8 @@ impl Default for BrakingParams {
     fn default() -> Self {
         Self {
             gain_pos: 1.5,
-            gain_heading: 1.0,
-            accel_fraction: 0.7,
+            gain_heading: 0.5,
+            accel_fraction: 0.6,
             intercept_steps: 0,
             intercept_speed_fraction: 0.9,
         }
@@ -56,6 +59,36 @@ pub fn sqrt_controller(e: f64, p: f64, a: f64) -> f64 {
     }
     let knee = a / (p * p);
     if e.abs() <= knee { p * e } else { e.signum() * (2.0 * a * (e.abs() - 0.5 * knee)).sqrt() }
+}
+
+/// The exact discrete-time braking curve: the fastest speed toward a target `|e|` away from
+/// which, with the speed applied for one step of `ts` and then lowered by `a ts` per step (the
+/// rate box, step by step), the robot still stops at the target, never beyond it. Signed like
+/// `e`. Closed form: with the speed `x a ts`, the distance covered is `a ts^2 S(x)`,
+/// `S(x) = (m + 1) x - m (m + 1) / 2` for `m <= x < m + 1`, inverted here.
+pub fn discrete_braking_speed(e: f64, a: f64, ts: f64) -> f64 {
+    if a <= 0.0 || ts <= 0.0 {
+        return 0.0;
+    }
+    let dv = a * ts;
+    let big_e = e.abs() / (dv * ts);
+    let mut m = ((8.0 * big_e + 1.0).sqrt() - 1.0) / 2.0;
+    m = m.floor();
+    if m * (m + 1.0) / 2.0 > big_e {
+        m -= 1.0;
+    } else if (m + 1.0) * (m + 2.0) / 2.0 <= big_e {
+        m += 1.0;
+    }
+    let x = (big_e + m * (m + 1.0) / 2.0) / (m + 1.0);
+    e.signum() * x * dv
+}
+
+/// The correction speed for an error `e`: the linear `p e` near the target, else the exact
+/// discrete braking curve, whichever is slower.
+pub fn braking_correction(e: f64, p: f64, a: f64, ts: f64) -> f64 {
+    let lin = p.max(0.0) * e;
+    let brake = discrete_braking_speed(e, a, ts);
+    if lin.abs() <= brake.abs() { lin } else { brake }
 }
 
 /// Distance covered in `t` seconds from speed `s0` towards a point, accelerating at `a` up to `v`.
@@ -133,7 +166,7 @@ pub fn desired_rate(
     let dist = ex.hypot(ey);
     let (cx, cy) = if dist > 1e-12 {
         let a = accel_along(q[THETA], ex / dist, ey / dist, limits) * p.accel_fraction;
-        let s = sqrt_controller(dist, p.gain_pos, a) / dist;
+        let s = braking_correction(dist, p.gain_pos, a, ts) / dist;
         (s * ex, s * ey)
     } else {
         (0.0, 0.0)
@@ -141,9 +174,9 @@ pub fn desired_rate(
     // Heading: chase P_k's heading with the reference yaw rate as feed-forward.
     let nu0 = (reference[1] - reference[0]) / ts;
     let e_theta = wrap_angle(reference[0][THETA] - q[THETA]);
-    let c_theta = sqrt_controller(e_theta, p.gain_heading, limits.accel_max[0] * p.accel_fraction);
+    let c_theta = braking_correction(e_theta, p.gain_heading, limits.accel_max[0] * p.accel_fraction, ts);
     let ez = reference[0][3] - q[3];
-    let cz = sqrt_controller(ez, p.gain_pos, limits.accel_max[3] * p.accel_fraction);
+    let cz = braking_correction(ez, p.gain_pos, limits.accel_max[3] * p.accel_fraction, ts);
     State::new(nu0[THETA] + c_theta, nu[1] + cx, nu[2] + cy, nu0[3] + cz)
 }
 
@@ -162,6 +195,39 @@ mod tests {
         // Far away: the speed one can brake from over |e| - knee/2.
         let e = 4.0;
         assert!((sqrt_controller(e, p, a) - (2.0 * a * (e - knee / 2.0)).sqrt()).abs() < 1e-12);
+    }
+
+    /// Simulates the rate-limited braking from speed `v` at distance `e`: the speed is applied for
+    /// one step, then lowered by `a ts` per step; returns the distance covered until it stops.
+    fn braking_distance(v: f64, a: f64, ts: f64) -> f64 {
+        let (mut s, mut v) = (0.0, v);
+        while v > 0.0 {
+            s += v * ts;
+            v -= a * ts;
+        }
+        s
+    }
+
+    #[test]
+    fn the_discrete_braking_speed_stops_exactly_at_the_target() {
+        let (a, ts) = (0.25, 0.05);
+        for &e in &[0.0, 1e-5, 6.25e-4, 1e-3, 0.01, 0.1, 0.5, 1.0, 3.0, 7.3] {
+            let v = discrete_braking_speed(e, a, ts);
+            let d = braking_distance(v, a, ts);
+            assert!(d <= e + 1e-12, "e {e}: v {v} covers {d}");
+            // The fastest such speed: a little more overshoots.
+            if e > 0.0 {
+                assert!(braking_distance(v + 1e-6, a, ts) > e, "e {e}: v {v} is not the fastest");
+            }
+            assert!((discrete_braking_speed(-e, a, ts) + v).abs() < 1e-15);
+        }
+        // Close to the continuous curve, below it.
+        let v = discrete_braking_speed(3.0, a, ts);
+        let c = (2.0 * a * 3.0f64).sqrt();
+        assert!(v < c && v > c - a * ts, "{v} vs {c}");
+        // The braking correction is the slower of the linear law and the curve.
+        assert!((braking_correction(0.01, 1.5, a, ts) - 0.015).abs() < 1e-12);
+        assert!((braking_correction(3.0, 1.5, a, ts) - v).abs() < 1e-12);
     }
 
     #[test]
