@@ -256,11 +256,11 @@ impl Drop for FakeSensors {
     }
 }
 
-/// Subscribes to the daemon's commands and status.
 /// A drain this long after the previous one may have lost samples (4 buffered cycles of 50 ms,
 /// less a margin for the daemon's own lateness).
 const LATE_DRAIN: Duration = Duration::from_millis(150);
 
+/// Subscribes to the daemon's commands and status.
 struct Observer {
     commands: TopicSubscriber<VelocityCommand>,
     status: TopicSubscriber<ControllerStatus>,

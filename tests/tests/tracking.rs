@@ -60,22 +60,23 @@ fn track_and_compare(name: &str, scenario: Scenario, extra: &str) -> Vec<StepRec
         hil.rms_pos_err_m,
         sim.rms_pos_err_m
     );
-    let Some(sr) = sim.reach_step else {
+    match (hil.reach_step, sim.reach_step) {
+        // The reach step is the last crossing of a threshold. It is a stable figure only when the
+        // errors after it stay clear of the thresholds; on the lemniscate with a 0.1 s lag the
+        // heading error at the lobes comes within a few mrad of 0.05 rad, and one noisy sample
+        // moves the reach step by hundreds of steps. Compare it where it is well conditioned,
+        // print it always.
+        (Some(hr), Some(sr)) => {
+            eprintln!("{name}: reach-threshold margin after reach in the simulator {:.0} %", margin * 100.0);
+            if margin > 0.2 {
+                assert!(rel(hr as f64, sr as f64) < 0.10, "reach step {hr} vs sim {sr}");
+            }
+        }
+        (None, Some(_)) => panic!("HIL never reached the path"),
         // A controller that never reaches the path in the simulator (the RL agent) must not in
         // the stack either; its errors were compared above.
-        assert_eq!(hil.reach_step, None, "HIL reached the path, the simulator did not");
-        let log = log.to_vec();
-        finish(h, &log);
-        return log;
-    };
-    let hr = hil.reach_step.expect("HIL never reached the path");
-    // The reach step is the last crossing of a threshold. It is a stable figure only when the
-    // errors after it stay clear of the thresholds; on the lemniscate with a 0.1 s lag the heading
-    // error at the lobes comes within a few mrad of 0.05 rad, and one noisy sample moves the reach
-    // step by hundreds of steps. Compare it where it is well conditioned, print it always.
-    eprintln!("{name}: reach-threshold margin after reach in the simulator {:.0} %", margin * 100.0);
-    if margin > 0.2 {
-        assert!(rel(hr as f64, sr as f64) < 0.10, "reach step {hr} vs sim {sr}");
+        (Some(_), None) => panic!("HIL reached the path, the simulator did not"),
+        (None, None) => {}
     }
     let log = log.to_vec();
     finish(h, &log);

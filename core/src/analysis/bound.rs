@@ -40,9 +40,8 @@ impl Default for BoundParams {
     }
 }
 
-/// How the SQP ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
+/// How the SQP ended (serialised as its [`BoundStatus::name`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BoundStatus {
     /// The commands stopped moving (below the tolerance).
     Converged,
@@ -63,6 +62,12 @@ impl BoundStatus {
             Self::NoDecrease => "no_decrease",
             Self::QpFailed => "qp_failed",
         }
+    }
+}
+
+impl Serialize for BoundStatus {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
     }
 }
 
