@@ -289,6 +289,8 @@ pub struct ObqacConfig {
     pub intercept_steps: usize,
     /// Braking law: fraction of the velocity limits the intercept assumes.
     pub intercept_speed_fraction: f64,
+    /// Braking law: position error (m) within which it brakes; the authors' law beyond twice it.
+    pub brake_near_m: f64,
 }
 
 impl Default for ObqacConfig {
@@ -309,6 +311,7 @@ impl Default for ObqacConfig {
             brake_accel_fraction: g.braking.accel_fraction,
             intercept_steps: g.braking.intercept_steps,
             intercept_speed_fraction: g.braking.intercept_speed_fraction,
+            brake_near_m: g.braking.near_m,
         }
     }
 }
@@ -339,6 +342,7 @@ impl ObqacConfig {
                 accel_fraction: self.brake_accel_fraction,
                 intercept_steps: self.intercept_steps,
                 intercept_speed_fraction: self.intercept_speed_fraction,
+                near_m: self.brake_near_m,
             },
         }
     }
@@ -357,6 +361,7 @@ impl Validate for ObqacConfig {
         OBQAC_KEYS.number("brake_accel_fraction", self.brake_accel_fraction)?;
         OBQAC_KEYS.integer("intercept_steps", self.intercept_steps as i64)?;
         OBQAC_KEYS.number("intercept_speed_fraction", self.intercept_speed_fraction)?;
+        OBQAC_KEYS.number("brake_near_m", self.brake_near_m)?;
         let w = self.weight();
         if let Err(e) = crate::control::qp::check_spd(&w) {
             let shown = format!("{:?}", self.w.unwrap_or_default());
@@ -685,6 +690,13 @@ pub const OBQAC_KEYS: Keys = Keys {
             Allowed::positive(1.0),
             Apply::Reload,
             "Braking law: fraction of limits.velocity_max the intercept assumes the robot reaches",
+        ),
+        key(
+            "brake_near_m",
+            Some("0.5"),
+            Allowed::positive(1000.0),
+            Apply::Reload,
+            "Braking law: position error (m) within which it brakes; beyond twice it the authors' correction, blended between (1000: braking everywhere)",
         ),
     ],
 };

@@ -34,7 +34,7 @@ proptest! {
         bearing in -3.2..3.2f64,
         heading in -3.2..3.2f64,
         v0 in prop::array::uniform4(-1.0..1.0f64),
-        params in (0.1..5.0f64, 0.1..5.0f64, 0.05..1.0f64, 0usize..120, 0.1..1.0f64),
+        params in (0.1..5.0f64, 0.1..5.0f64, 0.05..1.0f64, 0usize..120, 0.1..1.0f64, 0.01..10.0f64),
     ) {
         let speed = speed_frac * vmax[1].min(vmax[2]);
         let exp = experiment(speed, vmax, amax, ts);
@@ -48,6 +48,7 @@ proptest! {
             accel_fraction: params.2,
             intercept_steps: params.3,
             intercept_speed_fraction: params.4,
+            near_m: params.5,
         };
         let limits = Limits { velocity_max: vmax, accel_max: amax };
         let mut ctrl = ControllerSpec::Obqac(gains).build(limits, ts).unwrap();

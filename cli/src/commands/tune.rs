@@ -89,6 +89,8 @@ pub struct Candidate {
     pub intercept_steps: usize,
     /// Fraction of the velocity limits.
     pub intercept_speed_fraction: f64,
+    /// Position error of the hand-over from the authors' correction, m.
+    pub brake_near_m: f64,
     /// Mean Xi.
     #[serde(rename = "Xi")]
     pub xi: f64,
@@ -183,6 +185,7 @@ fn params_of(c: &Candidate) -> BrakingParams {
         accel_fraction: c.brake_accel_fraction,
         intercept_steps: c.intercept_steps,
         intercept_speed_fraction: c.intercept_speed_fraction,
+        near_m: c.brake_near_m,
     }
 }
 
@@ -200,7 +203,8 @@ fn moved(p: &BrakingParams, i: usize, f: f64, up: bool) -> Option<BrakingParams>
             q.intercept_steps =
                 if up { (p.intercept_steps + step).min(200) } else { p.intercept_steps.saturating_sub(step) };
         }
-        _ => q.intercept_speed_fraction = scale(p.intercept_speed_fraction, 1.0),
+        4 => q.intercept_speed_fraction = scale(p.intercept_speed_fraction, 1.0),
+        _ => q.near_m = scale(p.near_m, 1000.0),
     }
     (q != *p).then_some(q)
 }
@@ -213,7 +217,7 @@ fn search(exp: &Experiment, gains: &ObqacGains, args: &TuneArgs) -> (Vec<Candida
     let mut f = 1.5f64;
     for _ in 0..args.rounds {
         let mut improved = false;
-        for i in 0..5 {
+        for i in 0..6 {
             for up in [true, false] {
                 let Some(p) = moved(&params_of(&all[best]), i, f, up) else { continue };
                 let c = evaluate(exp, gains, &p, args);
@@ -265,6 +269,7 @@ fn evaluate(exp: &Experiment, gains: &ObqacGains, p: &BrakingParams, args: &Tune
         brake_accel_fraction: p.accel_fraction,
         intercept_steps: p.intercept_steps,
         intercept_speed_fraction: p.intercept_speed_fraction,
+        brake_near_m: p.near_m,
         xi,
         pi,
         reach_median,
@@ -290,11 +295,12 @@ fn report(exp: &Experiment, args: &TuneArgs, all: &[Candidate], best: usize) -> 
     out += &format!("brake_gain_heading = {}\n", short(b.brake_gain_heading));
     out += &format!("brake_accel_fraction = {}\n", short(b.brake_accel_fraction));
     out += &format!("intercept_steps = {}\n", b.intercept_steps);
-    out += &format!("intercept_speed_fraction = {}\n\n", short(b.intercept_speed_fraction));
+    out += &format!("intercept_speed_fraction = {}\n", short(b.intercept_speed_fraction));
+    out += &format!("brake_near_m = {}\n\n", short(b.brake_near_m));
     out += "trade-off found (the Pareto front of mean Xi, mean Pi and median reach step over the candidates; * best, = start):\n";
     out += &format!(
-        "{:<3} {:>10} {:>10} {:>8} {:>8} {:>9} {:>6} {:>6} {:>6} {:>5} {:>6}\n",
-        "", "Xi", "Pi", "reach", "reached", "viol.", "p_pos", "p_head", "a_frac", "steps", "v_frac"
+        "{:<3} {:>10} {:>10} {:>8} {:>8} {:>9} {:>6} {:>6} {:>6} {:>5} {:>6} {:>6}\n",
+        "", "Xi", "Pi", "reach", "reached", "viol.", "p_pos", "p_head", "a_frac", "steps", "v_frac", "near"
     );
     for (i, c) in all.iter().enumerate().filter(|(i, c)| *i == best || *i == 0 || on_front(c, all)) {
         let mark = if i == best {
@@ -305,7 +311,7 @@ fn report(exp: &Experiment, args: &TuneArgs, all: &[Candidate], best: usize) -> 
             ""
         };
         out += &format!(
-            "{:<3} {:>10.6} {:>10.6} {:>8.0} {:>8} {:>9} {:>6} {:>6} {:>6} {:>5} {:>6}\n",
+            "{:<3} {:>10.6} {:>10.6} {:>8.0} {:>8} {:>9} {:>6} {:>6} {:>6} {:>5} {:>6} {:>6}\n",
             mark,
             c.xi,
             c.pi,
@@ -316,7 +322,8 @@ fn report(exp: &Experiment, args: &TuneArgs, all: &[Candidate], best: usize) -> 
             short(c.brake_gain_heading),
             short(c.brake_accel_fraction),
             c.intercept_steps,
-            short(c.intercept_speed_fraction)
+            short(c.intercept_speed_fraction),
+            short(c.brake_near_m)
         );
     }
     out

@@ -10,8 +10,9 @@
 //! section III-D. `k = 0` with no integrators is the literal eq. 7 (steer to `P_{k+1}` in one
 //! step), which does not converge under the paper's acceleration limits.
 //!
-//! With `law = Braking` the term `(P_{k+1} - P_k) + (1 - k) e` is replaced by the braking-aware
-//! correction of [`super::obqac_braking`] (times `Ts`); integrators and QP are the same.
+//! With `law = Braking` the term `(P_{k+1} - P_k) + (1 - k) e` is replaced, near the path, by the
+//! braking-aware correction of [`super::obqac_braking`] (times `Ts`; handed over from the
+//! authors' term between `2 near_m` and `near_m`); integrators and QP are the same.
 
 use nalgebra::Matrix4;
 use serde::{Deserialize, Serialize};
@@ -130,10 +131,19 @@ impl Obqac {
         let e = state_error(p_k, q);
         self.u1 = self.u1 * g.l1 + e * self.ts;
         self.u2 = self.u2 * g.l2 + self.u1 * self.ts;
+        let authors = state_error(p_next, p_k) + e * (1.0 - g.k);
         let correction = match g.law {
-            ObqacLaw::Authors => state_error(p_next, p_k) + e * (1.0 - g.k),
+            ObqacLaw::Authors => authors,
             ObqacLaw::Braking => {
-                obqac_braking::desired_rate(q, u_prev, reference, &g.braking, &self.limits, self.ts) * self.ts
+                let w = obqac_braking::near_weight(e.fixed_rows::<3>(1).norm(), g.braking.near_m);
+                if w > 0.0 {
+                    let brake =
+                        obqac_braking::desired_rate(q, u_prev, reference, &g.braking, &self.limits, self.ts)
+                            * self.ts;
+                    authors + (brake - authors) * w
+                } else {
+                    authors
+                }
             }
         };
         let d2 = correction + self.u1 * g.k1 + self.u2 * g.k2;

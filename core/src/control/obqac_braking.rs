@@ -16,6 +16,15 @@
 //!   instead of chasing it, and arriving matched, not overshooting). With `j = 1` this is the
 //!   chase of `P_k` with feed-forward `P_{k+1} - P_k`, the authors' form.
 //!
+//! - A hand-over: the braking correction applies within `near_m` of `P_k`; beyond `2 near_m` the
+//!   law is the authors' linear correction, and between the two a linear blend of both
+//!   ([`near_weight`]). Far from the path the authors' low gain asks for more than the rate box
+//!   gives on both body axes (so it accelerates on the box's corner) and turns the body gently,
+//!   which is what the whole-run optimum (`obqac bound`) does too; the braking curve's gain is
+//!   in the last half metre, where the authors' law creeps in at 0.4 m/s per metre of error.
+//!   Measured: braking everywhere lowered the mean Xi more but was worse than the authors' law
+//!   on 28 of 100 paper-sim starts; with the hand-over it is lower on all of them.
+//!
 //! The authors' two integrators are kept; every constraint stays exact because the QP clamps.
 //! One step is a closed form plus a scan of at most `intercept_steps` preview points: no
 //! allocation, no solver.
@@ -37,6 +46,9 @@ pub struct BrakingParams {
     pub intercept_steps: usize,
     /// Fraction of the velocity limit the intercept assumes the robot can reach, (0, 1].
     pub intercept_speed_fraction: f64,
+    /// Position error (m) within which the braking correction applies in full; beyond twice
+    /// it the authors' correction does, blended linearly between.
+    pub near_m: f64,
 }
 
 impl Default for BrakingParams {
@@ -47,7 +59,20 @@ impl Default for BrakingParams {
             accel_fraction: 0.6,
             intercept_steps: 0,
             intercept_speed_fraction: 0.9,
+            near_m: 0.5,
         }
+    }
+}
+
+/// The share of the braking correction at a position error `dist`: 1 within `near_m`, 0 beyond
+/// `2 near_m`, linear between (so the command is continuous in the state).
+pub fn near_weight(dist: f64, near_m: f64) -> f64 {
+    if dist <= near_m {
+        1.0
+    } else if dist >= 2.0 * near_m {
+        0.0
+    } else {
+        (2.0 * near_m - dist) / near_m
     }
 }
 
@@ -228,6 +253,18 @@ mod tests {
         // The braking correction is the slower of the linear law and the curve.
         assert!((braking_correction(0.01, 1.5, a, ts) - 0.015).abs() < 1e-12);
         assert!((braking_correction(3.0, 1.5, a, ts) - v).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_hand_over_is_full_braking_near_the_path_and_none_far_from_it() {
+        assert_eq!(near_weight(0.0, 0.5), 1.0);
+        assert_eq!(near_weight(0.5, 0.5), 1.0);
+        assert!((near_weight(0.75, 0.5) - 0.5).abs() < 1e-12);
+        assert_eq!(near_weight(1.0, 0.5), 0.0);
+        assert_eq!(near_weight(7.0, 0.5), 0.0);
+        // Continuous across both ends.
+        assert!((near_weight(0.5 + 1e-9, 0.5) - 1.0).abs() < 1e-8);
+        assert!(near_weight(1.0 - 1e-9, 0.5) < 1e-8);
     }
 
     #[test]
