@@ -1,0 +1,69 @@
+//! The braking-aware law against the authors' law on paper-sim, start by start (issue 13's
+//! required target): on the 100 random starts of seed 1 (the ones `obqac compare --scenario
+//! paper-sim --trials 100 --seed 1` runs) and on 24 deterministic starts 3 m away (bearings
+//! 0..315 degrees by 45, heading offsets 0, 90 and 180 degrees), its Xi is lower on every start,
+//! its reach-step median is at most 220 and it never leaves the velocity or rate box.
+
+use obqac_core::analysis::metrics::Metrics;
+use obqac_core::config::ConfigFile;
+use obqac_core::control::{Controller, ControllerSpec, ObqacGains, ObqacLaw};
+use obqac_core::sim::run::{Start, run_trial};
+use obqac_core::sim::{Experiment, Scenario};
+
+fn paper_sim() -> Experiment {
+    Experiment::new(Some(Scenario::PaperSim), &ConfigFile::default()).unwrap()
+}
+
+/// The metrics of both laws (default parameters) on the same start.
+fn both(exp: &Experiment, start: Start, seed: u64, i: usize) -> (Metrics, Metrics) {
+    let setup = exp.run_setup();
+    let run = |law| {
+        let spec = ControllerSpec::Obqac(ObqacGains { law, ..ObqacGains::default() });
+        let make = || -> Box<dyn Controller> { spec.build(setup.limits, setup.ts).unwrap() };
+        run_trial(&make, &setup, &exp.sim, start, seed, i).metrics
+    };
+    (run(ObqacLaw::Authors), run(ObqacLaw::Braking))
+}
+
+fn fixed_starts() -> Vec<Start> {
+    let mut out = Vec::new();
+    for b in (0..360).step_by(45) {
+        for h in [0.0f64, 90.0, 180.0] {
+            out.push(Start::Fixed {
+                distance: 3.0,
+                bearing: (b as f64).to_radians(),
+                dheading: h.to_radians(),
+            });
+        }
+    }
+    out
+}
+
+#[test]
+fn the_braking_law_has_a_lower_xi_than_the_authors_law_on_every_start() {
+    let exp = paper_sim();
+    let mut runs: Vec<(String, Metrics, Metrics)> = (0..100)
+        .map(|i| {
+            let (a, b) = both(&exp, Start::Random, 1, i);
+            (format!("seed 1 trial {i}"), a, b)
+        })
+        .collect();
+    for s in fixed_starts() {
+        let (a, b) = both(&exp, s, 1, 0);
+        runs.push((format!("{s:?}"), a, b));
+    }
+    assert_eq!(runs.len(), 124);
+    let mut reach: Vec<usize> = Vec::new();
+    for (name, a, b) in &runs {
+        assert!(b.xi < a.xi, "{name}: braking Xi {} >= authors' {}", b.xi, a.xi);
+        assert_eq!(b.constraint_violations, 0, "{name}");
+        reach.push(b.reach_step.unwrap_or_else(|| panic!("{name}: the braking law never reached")));
+    }
+    let mean =
+        |f: &dyn Fn(&(String, Metrics, Metrics)) -> f64| runs[..100].iter().map(f).sum::<f64>() / 100.0;
+    assert!(mean(&|r| r.2.xi) < mean(&|r| r.1.xi));
+    let mut seed1: Vec<usize> = reach[..100].to_vec();
+    seed1.sort_unstable();
+    let median = (seed1[49] + seed1[50]) as f64 / 2.0;
+    assert!(median <= 220.0, "reach-step median {median}");
+}
