@@ -119,3 +119,11 @@ fn the_rl_agent_tracks_the_field_circle_like_the_simulator() {
 fn field_lemniscate_tracks_like_the_simulator() {
     track_and_compare("lemniscate", Scenario::FieldLemniscate, "");
 }
+
+/// The braking-aware law (`[obqac] law = "braking"`) through the whole stack: it tracks as it does
+/// in `obqac sim` (Xi and RMS error within 25 %, the reach step where it is well conditioned).
+#[test]
+fn the_braking_law_tracks_the_field_circle_like_the_simulator() {
+    let log = track_and_compare("braking", Scenario::FieldCircle, "[obqac]\nlaw = \"braking\"\n");
+    assert!(log.iter().any(|r| r.u[1].hypot(r.u[2]) > 0.1), "the robot never moved");
+}
