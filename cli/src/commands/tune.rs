@@ -2,8 +2,9 @@
 //!
 //! The search is a documented grid refined around the best (coordinate search): starting from
 //! the configured values, each round tries every parameter at its value times `1/f` and `f`
-//! (steps of 4 for `intercept_steps`), keeps any candidate that improves the objective, and
-//! halves the step (`f <- sqrt f`) when a round improves nothing. Every candidate runs the same
+//! (steps of `round(16 (f - 1))`, 8 at first, for `intercept_steps`), skips a point already run,
+//! keeps any candidate that improves the objective, and halves the step (`f <- sqrt f`) when a
+//! round improves nothing. Every candidate runs the same
 //! `--trials` random starts of `--seed` (in parallel over the trials); a candidate with any
 //! constraint violation is rejected. Same arguments, same result (the order of evaluation and
 //! the starts do not depend on the thread schedule).
@@ -220,6 +221,10 @@ fn search(exp: &Experiment, gains: &ObqacGains, args: &TuneArgs) -> (Vec<Candida
         for i in 0..6 {
             for up in [true, false] {
                 let Some(p) = moved(&params_of(&all[best]), i, f, up) else { continue };
+                if all.iter().any(|c| params_of(c) == p) {
+                    // Moving back to a point already run (down after up): same starts, same result.
+                    continue;
+                }
                 let c = evaluate(exp, gains, &p, args);
                 all.push(c);
                 if all.last().expect("pushed").objective < all[best].objective {
