@@ -5,6 +5,7 @@
 //! its reach-step median is at most 220 and it never leaves the velocity or rate box.
 
 use obqac_core::analysis::metrics::Metrics;
+use obqac_core::analysis::summary::Stat;
 use obqac_core::config::ConfigFile;
 use obqac_core::control::{Controller, ControllerSpec, ObqacGains, ObqacLaw};
 use obqac_core::sim::run::{Start, run_trial};
@@ -53,17 +54,16 @@ fn the_braking_law_has_a_lower_xi_than_the_authors_law_on_every_start() {
         runs.push((format!("{s:?}"), a, b));
     }
     assert_eq!(runs.len(), 124);
-    let mut reach: Vec<usize> = Vec::new();
     for (name, a, b) in &runs {
         assert!(b.xi < a.xi, "{name}: braking Xi {} >= authors' {}", b.xi, a.xi);
         assert_eq!(b.constraint_violations, 0, "{name}");
-        reach.push(b.reach_step.unwrap_or_else(|| panic!("{name}: the braking law never reached")));
+        assert!(b.reach_step.is_some(), "{name}: the braking law never reached");
     }
-    let mean =
-        |f: &dyn Fn(&(String, Metrics, Metrics)) -> f64| runs[..100].iter().map(f).sum::<f64>() / 100.0;
-    assert!(mean(&|r| r.2.xi) < mean(&|r| r.1.xi));
-    let mut seed1: Vec<usize> = reach[..100].to_vec();
-    seed1.sort_unstable();
-    let median = (seed1[49] + seed1[50]) as f64 / 2.0;
+    // The mean and the reach-step median over the seed-1 starts, as `obqac compare` reports them.
+    let (authors, braking): (Vec<&Metrics>, Vec<&Metrics>) =
+        runs[..100].iter().map(|(_, a, b)| (a, b)).unzip();
+    let mean_xi = |ms: &[&Metrics]| Stat::of(ms.iter().map(|m| m.xi)).unwrap().mean;
+    assert!(mean_xi(&braking) < mean_xi(&authors));
+    let median = Stat::of(braking.iter().filter_map(|m| m.reach_step).map(|s| s as f64)).unwrap().median;
     assert!(median <= 220.0, "reach-step median {median}");
 }

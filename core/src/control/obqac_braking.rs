@@ -1,5 +1,6 @@
 //! The braking-aware correction of OBQAC (`[obqac] law = "braking"`): the same single-step QP,
-//! with the authors' linear correction `(1 - k) e / Ts` replaced by two things.
+//! with the authors' linear correction `(1 - k) e / Ts` replaced near the path by two things, and
+//! a hand-over between the two laws.
 //!
 //! - A square-root-controller shape (the one flight controllers use for acceleration-limited
 //!   position control): linear with gain `p` near the path and, far from it, on the exact
@@ -7,8 +8,7 @@
 //!   rate box, applied step by step with period `Ts`, still stops at the target; about
 //!   `sqrt(2 a |e|) - a Ts / 2`), so the robot approaches as fast as it can still brake from.
 //!   `a` is a fraction of the acceleration the rate box allows in the error's body-frame
-//!   direction (position) or about the yaw axis (heading). [`sqrt_controller`] is the
-//!   continuous-time curve the law used before (kept for comparison).
+//!   direction (position) or about the yaw axis (heading).
 //! - An intercept: the earliest preview point `P_{k+j}` the robot can reach in `j` steps given
 //!   its speed and acceleration limits. The law then tracks the virtual point
 //!   `P_{k+j-1} - (j - 1) Ts nu_j` moving with the reference velocity `nu_j` there, i.e. it aims
@@ -74,16 +74,6 @@ pub fn near_weight(dist: f64, near_m: f64) -> f64 {
     } else {
         (2.0 * near_m - dist) / near_m
     }
-}
-
-/// The square-root controller: `p e` for `|e| <= a / p^2`, else
-/// `sign(e) sqrt(2 a (|e| - a / (2 p^2)))` (continuous, with continuous slope).
-pub fn sqrt_controller(e: f64, p: f64, a: f64) -> f64 {
-    if p <= 0.0 || a <= 0.0 {
-        return p.max(0.0) * e;
-    }
-    let knee = a / (p * p);
-    if e.abs() <= knee { p * e } else { e.signum() * (2.0 * a * (e.abs() - 0.5 * knee)).sqrt() }
 }
 
 /// The exact discrete-time braking curve: the fastest speed toward a target `|e|` away from
@@ -208,19 +198,6 @@ pub fn desired_rate(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_sqrt_controller_is_linear_near_zero_and_a_braking_curve_far_away() {
-        let (p, a) = (2.0, 0.5);
-        assert!((sqrt_controller(0.05, p, a) - 0.1).abs() < 1e-12);
-        assert!((sqrt_controller(-0.05, p, a) + 0.1).abs() < 1e-12);
-        // At the knee a/p^2 both pieces give a/p.
-        let knee = a / (p * p);
-        assert!((sqrt_controller(knee + 1e-9, p, a) - a / p).abs() < 1e-6);
-        // Far away: the speed one can brake from over |e| - knee/2.
-        let e = 4.0;
-        assert!((sqrt_controller(e, p, a) - (2.0 * a * (e - knee / 2.0)).sqrt()).abs() < 1e-12);
-    }
 
     /// Simulates the rate-limited braking from speed `v` at distance `e`: the speed is applied for
     /// one step, then lowered by `a ts` per step; returns the distance covered until it stops.
