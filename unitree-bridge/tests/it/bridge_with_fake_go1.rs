@@ -1,11 +1,10 @@
 //! The bridge and the fake Go1 together, as separate processes on loopback, driven through
 //! iceoryx2 like the controller would.
 
-mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{Stack, wait_for};
+use crate::common::{Stack, wait_for};
 use obqac_ipc::services::{GROUND_TRUTH, ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{
     CrcForm, GroundTruth, RobotState, TopicPublisher, TopicSubscriber, VelocityCommand, create_node, mono_ns,

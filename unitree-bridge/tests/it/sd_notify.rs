@@ -3,12 +3,11 @@
 //! `WATCHDOG=1` at least every half interval, report the robot link in `STATUS=` and say
 //! `STOPPING=1` on SIGTERM.
 
-mod common;
 
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 
-use common::{FakeRobotSocket, Stack};
+use crate::common::{FakeRobotSocket, Stack};
 use obqac_unitree::codec::{Header, HighState};
 
 /// The service manager's end of `NOTIFY_SOCKET`.

@@ -1,11 +1,11 @@
 //! The bridge process against a test socket that plays the robot: exact datagrams, exact counters.
 
-mod common;
+use crate::common;
 
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
-use common::{FakeRobotSocket, Stack, is_zero, realtime_ns, wait_for};
+use crate::common::{FakeRobotSocket, Stack, is_zero, realtime_ns, wait_for};
 use obqac_ipc::services::{ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{
     ControllerState, RobotState, TopicPublisher, TopicSubscriber, VelocityCommand, create_node, mono_ns,

@@ -2,7 +2,7 @@
 //! through real processes, pseudo-terminals, UDP and shared memory must give the same deviation, RMS
 //! error and reach step as `obqac sim` (a frame, sign or unit mistake anywhere would not).
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -14,12 +14,11 @@
 //! sample iceoryx2 dropped from the test's full subscriber buffer (a `LATEST` topic keeps the
 //! newest few, by design) as a driver's fault; see [`assert_lost_only_to_overflow`].
 
-mod common;
 
 use std::ops::Range;
 use std::time::Duration;
 
-use common::{Stack, ang_diff, poll_until};
+use crate::common::{Stack, ang_diff, poll_until};
 use obqac_ipc::services::{GNSS_FIX, GNSS_STATUS, IMU_SAMPLE, IMU_STATUS};
 use obqac_ipc::{DriverStatus, GnssFix, ImuSample, IpcConfig, NEVER, TopicSubscriber, create_node};
 use obqac_sensors::fake::trajectory::antenna_position;

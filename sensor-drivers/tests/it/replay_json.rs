@@ -2,13 +2,12 @@
 //! recordings generated here (so the test also runs where the corpus is missing), plus
 //! `--realtime` pacing.
 
-mod common;
 
 use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use common::Stack;
+use crate::common::Stack;
 use obqac_sensors::fake::output::{self, Epoch, ImuOut};
 use obqac_sensors::geodesy::Datum;
 use obqac_sensors::vectornav::binary::common as fields;

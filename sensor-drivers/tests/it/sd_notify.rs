@@ -4,12 +4,11 @@
 //! every half interval while it waits for the port, say `STATUS=port open` when the simulated
 //! sensor's pseudo-terminal appears, and `STOPPING=1` on SIGTERM (then exit 0).
 
-mod common;
 
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 
-use common::Stack;
+use crate::common::Stack;
 
 const FAKE: &str = env!("CARGO_BIN_EXE_obqac-fake-sensors");
 const GPS: &str = env!("CARGO_BIN_EXE_obqac-gps");

@@ -2,7 +2,6 @@
 //! line (no backtrace even with `RUST_BACKTRACE=1`), 1 for a runtime failure, and output to a
 //! reader that went away (broken pipe) ending quietly with status 0.
 
-mod common;
 
 use std::io::{BufRead, BufReader};
 use std::net::UdpSocket;
@@ -10,7 +9,7 @@ use std::os::fd::{FromRawFd, OwnedFd};
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
-use common::{BRIDGE, FAKE_GO1, Stack, wait_for};
+use crate::common::{BRIDGE, FAKE_GO1, Stack, wait_for};
 
 /// Runs `bin args...` with backtraces requested, stdin closed.
 fn run(bin: &str, args: &[&str]) -> Output {

@@ -3,7 +3,7 @@
 //! messages and checks the pose against the controller's own status; and a slow and a vanished
 //! client neither grow the live view's memory nor stall it for the other clients.
 
-mod common;
+use crate::common;
 
 use std::net::{Ipv4Addr, SocketAddr, TcpStream};
 use std::os::fd::FromRawFd;
@@ -15,7 +15,7 @@ use obqac_core::sim::Scenario;
 use obqac_daemon::view;
 use serde_json::Value;
 
-use common::live_client::{Client, connect, free_tcp_port, handshake};
+use crate::common::live_client::{Client, connect, free_tcp_port, handshake};
 
 const LIVE: &str = "obqac-live";
 

@@ -3,12 +3,12 @@
 //! the real bridge decodes it, and the controller acts on it. Checked on the controller's status
 //! and on what the fake robot's body does.
 
-mod common;
+use crate::common;
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::Hil;
+use crate::common::Hil;
 use obqac::stack::FakeRemote;
 use obqac_core::sim::Scenario;
 use obqac_ipc::remote::Buttons as B;

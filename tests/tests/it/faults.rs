@@ -1,11 +1,11 @@
 //! Faults injected into the running stack, each checked on what the fake Go1 actually does (its true
 //! velocity), and the recovery afterwards.
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 
-use common::Hil;
+use crate::common::Hil;
 use obqac_core::sim::Scenario;
 use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, mono_ns};
 

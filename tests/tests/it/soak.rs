@@ -3,7 +3,7 @@
 //! `OBQAC_SOAK_S=600`): zero missed deadlines, no memory growth of the controller, loop statistics,
 //! with the controller and the bridge at the deployment's real-time set-up (needs the rights).
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -4,7 +4,7 @@
 //! a serial port sending garbage and one sending nothing. Each verdict is read from doctor's
 //! output, one line per check.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

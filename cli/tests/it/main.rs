@@ -1,0 +1,11 @@
+//! The integration tests of this crate, as one test binary (one link against the workspace's
+//! dependencies instead of one per file).
+
+mod compare_bound;
+mod config_bounds;
+mod config_example;
+mod daemon_process;
+mod plots;
+mod replay;
+mod train_rl;
+mod tune;

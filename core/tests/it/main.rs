@@ -1,0 +1,10 @@
+//! The integration tests of this crate, as one test binary (one link against the workspace's
+//! dependencies instead of one per file).
+
+mod baselines;
+mod bound;
+mod braking_every_start;
+mod braking_property;
+mod closed_loop;
+mod no_alloc;
+mod qp_property;

@@ -1,0 +1,11 @@
+//! The integration tests of this crate, as one test binary (one link against the workspace's
+//! dependencies instead of one per file).
+
+mod common;
+mod doctor;
+mod faults;
+mod layout;
+mod live_view;
+mod remote;
+mod soak;
+mod tracking;
