@@ -9,7 +9,7 @@ here="$(cd "$(dirname "$0")" && pwd)"
 bin_dir="$here/../target/release"
 prefix=/usr/local/bin
 units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-controller.service obqac-live.service obqac.target)
-bins=(obqac obqac-gps obqac-imu obqac-bridge obqac-controller obqac-live)
+bins=(obqac obqac-train obqac-gps obqac-imu obqac-bridge obqac-controller obqac-live)
 udev_rule=99-obqac-cpu-dma-latency.rules
 uninstall=0
 while [ $# -gt 0 ]; do

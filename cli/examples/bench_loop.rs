@@ -10,7 +10,9 @@
 //! thread with the loop's real-time set-up (`[controller]` core, priority, memory lock, CPU latency
 //! request) sleeping on an absolute grid of the loop's period ([`obqac_ipc::rt_floor`]). It prints
 //! both and the daemon's lateness over the pooled floor, against the targets (p50 <= 1.3 x,
-//! p99 <= 1.5 x; pose -> command p99 <= 0.4 ms).
+//! p99 <= 1.5 x; pose -> command p99 <= 0.4 ms). Right after each floor run, when Debian's
+//! `cyclictest` is installed (`rt-tests`), it runs cyclictest with the same set-up for as long and
+//! prints it beside the floor, and the controller against both.
 
 use std::time::{Duration, Instant};
 
@@ -67,7 +69,29 @@ fn main() {
         println!("floor {when}: {f}");
         f
     };
+    // The reference the floor is checked against: cyclictest with the same set-up, right after it.
+    let reference = |when: &str, f: &Floor| -> Vec<u64> {
+        match rt_floor::cyclictest(request, period_ns, secs * 1_000_000_000) {
+            Ok(mut v) => {
+                let (c, l) = (rt_floor::Percentiles::of(&mut v), f.lateness());
+                println!(
+                    "cyclictest {when}: lateness p50 {:.1} us p99 {:.1} us max {:.1} us; floor / cyclictest p50 {:.2}x p99 {:.2}x",
+                    c.p50 as f64 / 1e3,
+                    c.p99 as f64 / 1e3,
+                    c.max as f64 / 1e3,
+                    ratio(l.p50, c.p50),
+                    ratio(l.p99, c.p99)
+                );
+                v
+            }
+            Err(e) => {
+                println!("cyclictest {when}: not run ({e})");
+                Vec::new()
+            }
+        }
+    };
     let before = floor("before");
+    let mut cyclic = reference("before", &before);
     let exe = std::env::current_exe().unwrap();
     let daemon = exe.parent().unwrap().parent().unwrap().join("obqac-controller");
     let mut child = std::process::Command::new(&daemon)
@@ -171,9 +195,22 @@ fn main() {
         stats.deadline_misses, stats.skipped_slots, stats.gaps, rss, rss_max, cpu
     );
     let after = floor("after");
+    cyclic.extend(reference("after", &after));
     let floor = before.pooled(&after).lateness();
     let mut late_again: Vec<u64> = rec.cycles.iter().map(|c| c.lateness_ns).collect();
     let ours = rt_floor::Percentiles::of(&mut late_again);
+    if !cyclic.is_empty() {
+        let c = rt_floor::Percentiles::of(&mut cyclic);
+        println!(
+            "cyclictest (pooled) lateness us: p50 {:.1} p99 {:.1}; floor / cyclictest: p50 {:.2}x p99 {:.2}x; controller / cyclictest: p50 {:.2}x p99 {:.2}x",
+            us(c.p50),
+            us(c.p99),
+            ratio(floor.p50, c.p50),
+            ratio(floor.p99, c.p99),
+            ratio(ours.p50, c.p50),
+            ratio(ours.p99, c.p99)
+        );
+    }
     println!(
         "floor (pooled) lateness us: p50 {:.1} p99 {:.1}; controller / floor: p50 {:.2}x (target <= 1.3x) p99 {:.2}x (target <= 1.5x)",
         us(floor.p50),

@@ -59,9 +59,6 @@ enum ConfigCommand {
 fn main() -> ExitCode {
     obqac_ipc::logging::init("warn");
     let cli = Cli::parse();
-    if let Command::Train(c) = &cli.command {
-        cli::train::set_threads(c);
-    }
     let result = match &cli.command {
         Command::Sim(a) => cli::sim::run(a),
         Command::Demo(a) => cli::demo::run(a),

@@ -218,10 +218,7 @@ pub fn spawn(
         let rt = RtLoop::new(ports, prepared, telemetry, Arc::clone(&shared), handover, SdNotify::from_env());
         let setup = setup_this_thread(request);
         // Before the ready message: `ctl status` reports the request from the first cycle on.
-        let (state, errno, us) = setup.cpu_latency_state();
-        shared.cpu_latency_state.store(state as u8, Ordering::Relaxed);
-        shared.cpu_latency_errno.store(errno, Ordering::Relaxed);
-        shared.cpu_latency_us.store(us, Ordering::Relaxed);
+        shared.store_cpu_latency(&setup);
         drop(shared);
         let _ = ready.send(Ok(setup));
         // From here on iceoryx2's per-sample loan records come from the pre-faulted pool (after

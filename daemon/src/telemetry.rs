@@ -291,6 +291,16 @@ pub struct Shared {
 }
 
 impl Shared {
+    /// Stores what the loop thread's real-time set-up achieved of the CPU latency request, for
+    /// `ctl status` (the loop thread does this once, before its first cycle).
+    pub fn store_cpu_latency(&self, setup: &obqac_ipc::rt_thread::RtSetup) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let (state, errno, us) = setup.cpu_latency_state();
+        self.cpu_latency_state.store(state as u8, Relaxed);
+        self.cpu_latency_errno.store(errno, Relaxed);
+        self.cpu_latency_us.store(us, Relaxed);
+    }
+
     /// Relaxed load helper.
     pub fn get(v: &AtomicU64) -> u64 {
         v.load(Ordering::Relaxed)

@@ -5,7 +5,9 @@
 //! nothing else. What it measures is the kernel's and the hardware's share of a wake-up (timer,
 //! idle exit, scheduling); what a loop measures beyond it is ours. `examples/bench_loop` and
 //! `obqac-bridge --measure` run it before and after their run and print the ratio, so a figure is
-//! read against the limit of the day instead of on its own (cyclictest measures the same thing).
+//! read against the limit of the day instead of on its own. [`cyclictest`] runs Debian's
+//! cyclictest with the same set-up, the reference the floor is checked against
+//! (`examples/floor_vs_cyclictest`, and `bench_loop` prints both).
 
 use crate::mono_ns;
 use crate::rt_thread::{RtRequest, setup_this_thread};
@@ -79,6 +81,9 @@ pub enum FloorError {
     /// The measuring thread could not be started, or panicked.
     #[error("floor measurement thread: {0}")]
     Thread(String),
+    /// cyclictest could not be run, or failed.
+    #[error("cyclictest: {0}")]
+    Cyclictest(String),
 }
 
 /// Raw samples of one floor run: wake-up lateness against the grid, and period jitter
@@ -217,6 +222,60 @@ fn sleep_on_grid(period_ns: u64, duration_ns: u64, n: usize) -> FloorSamples {
     FloorSamples { lateness_ns, jitter_ns }
 }
 
+/// Histogram buckets asked of cyclictest, us: a wake-up later than this counts as an overflow.
+const CYCLICTEST_BUCKETS_US: u64 = 20_000;
+
+/// The same measurement by Debian's `cyclictest` (package `rt-tests`), as a reference for
+/// [`measure`]: the set-up of `request` (`-a` core, `-p` priority, `-m`, the CPU latency request
+/// as `--latency`, or `--laptop` for none) on a grid of `period_ns` for `duration_ns`. Returns its
+/// wake-up latencies in ns, whole microseconds as cyclictest reports them; an overflow of its
+/// histogram counts as the histogram's last bucket.
+pub fn cyclictest(request: RtRequest, period_ns: u64, duration_ns: u64) -> Result<Vec<u64>, FloorError> {
+    let n = samples_for(period_ns, duration_ns)? as u64 - 1;
+    let mut cmd = std::process::Command::new("cyclictest");
+    cmd.args(["-q", "-h", &CYCLICTEST_BUCKETS_US.to_string()])
+        .args(["-p", &request.priority.to_string(), "-i", &(period_ns / 1000).max(1).to_string()])
+        .args(["-l", &n.max(1).to_string()]);
+    if let Some(core) = request.core {
+        cmd.args(["-a", &core.to_string()]);
+    }
+    if request.lock_memory {
+        cmd.arg("-m");
+    }
+    if request.cpu_latency_us >= 0 {
+        cmd.arg(format!("--latency={}", request.cpu_latency_us));
+    } else {
+        cmd.arg("--laptop");
+    }
+    let out = cmd.output().map_err(|e| FloorError::Cyclictest(format!("{e} (apt-get install rt-tests)")))?;
+    if !out.status.success() {
+        return Err(FloorError::Cyclictest(format!(
+            "{}: {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    Ok(cyclictest_histogram(&String::from_utf8_lossy(&out.stdout)))
+}
+
+/// The samples of one thread's cyclictest histogram (`BUCKET_US COUNT` lines, then `#` summary
+/// lines, among them `# Histogram Overflows: N`), in ns.
+fn cyclictest_histogram(text: &str) -> Vec<u64> {
+    let mut v = Vec::new();
+    for line in text.lines() {
+        if let Some(rest) = line.strip_prefix("# Histogram Overflows:") {
+            let overflows = rest.split_whitespace().next().and_then(|n| n.parse::<usize>().ok());
+            v.extend(std::iter::repeat_n(CYCLICTEST_BUCKETS_US * 1000, overflows.unwrap_or(0)));
+            continue;
+        }
+        let mut f = line.split_whitespace().map(str::parse::<u64>);
+        if let (Some(Ok(us)), Some(Ok(count)), None) = (f.next(), f.next(), f.next()) {
+            v.extend(std::iter::repeat_n(us * 1000, count as usize));
+        }
+    }
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -250,6 +309,14 @@ mod tests {
         assert!(text.starts_with("200 Hz,"), "{text}");
         let both = f.pooled(&f);
         assert_eq!(both.lateness().n, 2 * l.n);
+    }
+
+    #[test]
+    fn a_cyclictest_histogram_reads_as_its_samples() {
+        let text = "000000 000000\n000031 000002\n000045 000001\n# Total: 000000004\n\
+                    # Min Latencies: 00031\n# Histogram Overflows: 00001\n# Histogram Overflow at cycle number:\n";
+        assert_eq!(cyclictest_histogram(text), vec![31_000, 31_000, 45_000, 20_000_000]);
+        assert!(cyclictest_histogram("garbage\n12 x\n").is_empty());
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! [`obqac_daemon::view`] over the Foxglove WebSocket protocol (subprotocol `foxglove.sdk.v1`).
 
 pub mod config;
+#[cfg(feature = "server")]
 pub mod server;
 
 pub use config::{LIVE_KEYS, LiveConfig};

@@ -11,7 +11,7 @@ use obqac_ipc::{ControllerState, CtlCommand, CtlOutcome};
 
 use super::output::run_table;
 use super::{CliError, load_config};
-use crate::stack::{Observer, PROCESSES, Stack, StackSpec, find_binary};
+use crate::stack::{Interrupt, Observer, PROCESSES, Stack, StackSpec, find_binary};
 use obqac_core::analysis::metrics;
 use obqac_core::setup::ControllerKind;
 use obqac_core::sim::run::{RunResult, Start, trial_rng};
@@ -55,9 +55,12 @@ const DEMO_NOISE: &str = "[fake_sensors]\ngps_noise_m = [0.01, 0.01, 0.02]\nhead
 
 /// Runs `obqac demo`.
 pub fn run(args: &DemoArgs) -> Result<(), CliError> {
+    // First: a stop request from here on ends the demo through the stack's orderly shutdown.
+    let stop = Interrupt::install().map_err(|e| CliError::Runtime(e.into()))?;
     if !args.no_build {
-        build_binaries()?;
+        build_binaries(args.live)?;
     }
+    stopped(&stop)?;
     let mut user = obqac_ipc::ConfigFile::parse(DEMO_NOISE, "demo defaults").map_err(CliError::usage)?;
     user.overlay(&load_config(args.config.as_ref())?);
     if let Some(kind) = args.controller {
@@ -79,13 +82,17 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     );
     let mut stack = Stack::launch(spec).map_err(|e| CliError::Runtime(e.into()))?;
     if args.live {
-        let url = start_live(&mut stack)?;
+        let url = start_live(&mut stack, &stop)?;
         eprintln!(
             "obqac demo: live view at {url} (Foxglove: Open connection, Foxglove WebSocket; layout systemd/foxglove-layout.json)"
         );
     }
-    let outcome = track(&mut stack, &exp, args.duration);
+    let outcome = track(&mut stack, &exp, args.duration, &stop);
     let bad = stack.shutdown(Duration::from_secs(3));
+    if let Err(CliError::Interrupted(sig)) = outcome {
+        eprintln!("\nobqac demo: stopped every process of the stack; files in {}", run_dir.display());
+        return Err(CliError::Interrupted(sig));
+    }
     let result = outcome?;
     if !bad.is_empty() {
         let list: Vec<String> = bad.iter().map(|(n, s)| format!("{n} ({s})")).collect();
@@ -98,11 +105,12 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
 }
 
 /// Starts `obqac-live` beside the stack and returns the URL it serves, read from its first line.
-fn start_live(stack: &mut Stack) -> Result<String, CliError> {
+fn start_live(stack: &mut Stack, stop: &Interrupt) -> Result<String, CliError> {
     let rt = |e: anyhow::Error| CliError::Runtime(e);
     stack.start(LIVE).map_err(|e| rt(e.into()))?;
     let t0 = Instant::now();
     loop {
+        stopped(stop)?;
         stack.check_alive().map_err(|e| rt(e.into()))?;
         let log = stack.proc(LIVE).map(|p| p.log_tail(64 * 1024)).unwrap_or_default();
         if let Some(url) = log.lines().find_map(|l| l.strip_prefix("obqac-live: serving ")) {
@@ -115,20 +123,35 @@ fn start_live(stack: &mut Stack) -> Result<String, CliError> {
     }
 }
 
+/// Fails with [`CliError::Interrupted`] once a stop signal came.
+fn stopped(stop: &Interrupt) -> Result<(), CliError> {
+    stop.signal().map_or(Ok(()), |sig| Err(CliError::Interrupted(sig)))
+}
+
 /// The live view's binary.
 const LIVE: &str = "obqac-live";
 
-fn build_binaries() -> Result<(), CliError> {
-    if std::env::var_os("CARGO").is_none()
-        && PROCESSES.iter().chain([&LIVE]).all(|p| find_binary(p).is_some())
-    {
+/// The packages whose binaries the demo starts ([`PROCESSES`], and [`LIVE`] with `--live`), built
+/// together with this tool's package: the dependencies then get the features this tool's own
+/// build gave them, so none is compiled a second time.
+const STACK_PACKAGES: [&str; 4] = ["obqac", "obqac-daemon", "obqac-unitree", "obqac-sensors"];
+
+/// Builds the binaries the demo starts, and only those, with this build's profile (from a source
+/// tree; an installed tool finds them next to itself).
+fn build_binaries(live: bool) -> Result<(), CliError> {
+    let needed = PROCESSES.iter().chain(live.then_some(&LIVE));
+    if std::env::var_os("CARGO").is_none() && needed.clone().all(|p| find_binary(p).is_some()) {
         return Ok(());
     }
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let release =
         std::env::current_exe().ok().is_some_and(|p| p.components().any(|c| c.as_os_str() == "release"));
     let mut cmd = std::process::Command::new(cargo);
-    cmd.args(["build", "--workspace", "--bins"]).current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    cmd.arg("build").current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    for p in STACK_PACKAGES.iter().chain(live.then_some(&"obqac-live")) {
+        cmd.args(["-p", p]);
+    }
+    cmd.arg("--bins");
     if release {
         cmd.arg("--release");
     }
@@ -141,12 +164,18 @@ fn build_binaries() -> Result<(), CliError> {
 }
 
 /// Waits for healthy inputs, starts tracking and follows the run to its end.
-fn track(stack: &mut Stack, exp: &Experiment, duration: Option<f64>) -> Result<RunResult, CliError> {
+fn track(
+    stack: &mut Stack,
+    exp: &Experiment,
+    duration: Option<f64>,
+    stop: &Interrupt,
+) -> Result<RunResult, CliError> {
     let rt = |e: anyhow::Error| CliError::Runtime(e);
     let mut obs = Observer::new(&stack.spec.prefix).map_err(rt)?;
     // Start as soon as the daemon accepts (inputs healthy long enough).
     let t0 = Instant::now();
     loop {
+        stopped(stop)?;
         stack.check_alive().map_err(|e| CliError::Runtime(e.into()))?;
         obs.poll().map_err(rt)?;
         if obs.last_status().is_some() {
@@ -169,6 +198,10 @@ fn track(stack: &mut Stack, exp: &Experiment, duration: Option<f64>) -> Result<R
     let mut resumes = 0u32;
     let mut last_resume = Instant::now();
     loop {
+        if let Err(e) = stopped(stop) {
+            let _ = obs.ctl(CtlCommand::Stop);
+            return Err(e);
+        }
         stack.check_alive().map_err(|e| CliError::Runtime(e.into()))?;
         obs.poll_for(Duration::from_millis(20)).map_err(rt)?;
         let Some(s) = obs.last_status().copied() else { continue };

@@ -58,6 +58,9 @@ pub enum CliError {
     /// Anything else.
     #[error(transparent)]
     Runtime(#[from] anyhow::Error),
+    /// Stopped by a signal (SIGTERM, SIGINT, SIGHUP) after cleaning up: exit status 128 + signal.
+    #[error("stopped by {}", crate::stack::interrupt::signal_name(*.0))]
+    Interrupted(i32),
 }
 
 impl CliError {
@@ -71,6 +74,7 @@ impl CliError {
         match self {
             Self::Usage(_) => 2,
             Self::Runtime(_) => 1,
+            Self::Interrupted(sig) => u8::try_from(128 + sig).unwrap_or(1),
         }
     }
 }

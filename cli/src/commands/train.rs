@@ -1,20 +1,16 @@
 //! `obqac train rl`: trains the paper's RL baseline and writes its policy file, the learning
-//! curve as CSV and as a figure.
+//! curve as CSV and as a figure. The training itself (and its network library, candle) lives in
+//! its own binary, `obqac-train`, next to this one: the tool, the demo and the daemon never
+//! compile or link it. `obqac train ...` runs `obqac-train ...` with the same arguments, building
+//! it first when run from a source tree.
 
-use std::io::Write as _;
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 
-use super::{CliError, load_config};
-use crate::train::ddpg::DdpgConfig;
-use crate::train::env::EnvConfig;
-use crate::train::{EpisodeRecord, Observer, TrainConfig, train};
-use obqac_core::control::rl::policy::PolicyFile;
-use obqac_core::sim::{Experiment, Scenario};
+use super::CliError;
+use crate::stack::find_binary;
+use obqac_core::sim::Scenario;
 
 /// `obqac train ...`.
 #[derive(Subcommand, Debug, Clone)]
@@ -78,161 +74,48 @@ pub struct TrainRlArgs {
     pub threads: u16,
 }
 
-/// Sets the thread count of candle's CPU matrix products (it reads `RAYON_NUM_THREADS` at every
-/// product), unless the environment already sets it.
-///
-/// Call it from `main` before any thread exists: changing the environment is only sound while
-/// the process is single-threaded.
-pub fn set_threads(cmd: &TrainCommand) {
-    let TrainCommand::Rl(a) = cmd;
-    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-        // SAFETY: called from `main` before any other thread is spawned (the documented
-        // precondition), so no thread reads or writes the environment concurrently.
-        unsafe { std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string()) };
+/// The trainer's binary.
+pub const TRAINER: &str = "obqac-train";
+
+/// Runs `obqac train ...`: `obqac-train` with the arguments after `train` (clap has checked them
+/// already), its exit status passed on.
+pub fn run(_cmd: &TrainCommand) -> Result<(), CliError> {
+    let exe = trainer()?;
+    let status = std::process::Command::new(&exe)
+        .args(std::env::args_os().skip(2))
+        .status()
+        .map_err(|e| CliError::Runtime(anyhow::anyhow!("running {}: {e}", exe.display())))?;
+    match status.code() {
+        Some(0) => Ok(()),
+        Some(2) => Err(CliError::Usage(format!("{TRAINER} refused its input ({status})"))),
+        _ => Err(CliError::Runtime(anyhow::anyhow!("{TRAINER} failed ({status})"))),
     }
 }
 
-/// Runs `obqac train ...`.
-pub fn run(cmd: &TrainCommand) -> Result<(), CliError> {
-    match cmd {
-        TrainCommand::Rl(a) => run_rl(a),
+/// `obqac-train` next to this executable; from a source tree (`cargo run`) it is built first with
+/// this build's profile.
+fn trainer() -> Result<PathBuf, CliError> {
+    let source = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml"));
+    if std::env::var_os("CARGO").is_some() || (find_binary(TRAINER).is_none() && source.is_file()) {
+        let release =
+            std::env::current_exe().ok().is_some_and(|p| p.components().any(|c| c.as_os_str() == "release"));
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = std::process::Command::new(cargo);
+        cmd.args(["build", "--quiet", "-p", TRAINER, "--bin", TRAINER])
+            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+        if release {
+            cmd.arg("--release");
+        }
+        let status =
+            cmd.status().map_err(|e| CliError::Runtime(anyhow::anyhow!("running cargo build: {e}")))?;
+        if !status.success() {
+            return Err(CliError::Runtime(anyhow::anyhow!("cargo build -p {TRAINER} failed ({status})")));
+        }
     }
-}
-
-fn check(name: &str, v: f64, lo: f64, hi: f64) -> Result<f64, CliError> {
-    if v.is_finite() && v > lo && v <= hi {
-        Ok(v)
-    } else {
-        Err(CliError::Usage(format!("--{name} = {v}: must be a finite number in ({lo}, {hi}]")))
-    }
-}
-
-/// The run's settings from the scenario, the configuration and the flags.
-pub fn config(a: &TrainRlArgs) -> Result<TrainConfig, CliError> {
-    let user = load_config(a.config.as_ref())?;
-    let scenario = a.scenario.or(if a.config.is_none() { Some(Scenario::PaperSim) } else { None });
-    let exp = Experiment::new(scenario, &user).map_err(CliError::usage)?;
-    let limits = exp.control.limits.limits();
-    let env = EnvConfig {
-        ts: exp.ts(),
-        velocity_max: limits.velocity_max[1],
-        action_max: limits.accel_max[1],
-        episode_steps: a.episode_steps,
-        start_error_max: check("start-error", a.start_error, 0.0, 100.0)?,
-        ref_speed_max: exp.control.path.speed_mps,
-        kd: 5.0,
-        kc: 0.001,
-    };
-    Ok(TrainConfig {
-        env,
-        ddpg: DdpgConfig {
-            gamma: 0.99,
-            tau: 1e-3,
-            actor_lr: check("actor-lr", a.actor_lr, 0.0, 1.0)?,
-            critic_lr: check("critic-lr", a.critic_lr, 0.0, 1.0)?,
-        },
-        seed: a.seed,
-        episodes: a.episodes,
-        minibatch: 64,
-        buffer: 1_000_000,
-        learn_every: a.learn_every,
-        ou_theta: 0.15,
-        ou_sigma: 0.3,
-        eval_every: a.eval_every,
-        eval_episodes: 20,
-        stop_after: a.stop_after,
-        stop_success: 0.95,
+    find_binary(TRAINER).ok_or_else(|| {
+        CliError::Runtime(anyhow::anyhow!(
+            "cannot find {TRAINER} next to this executable: build it (cargo build --release -p {TRAINER}) \
+             or install it beside obqac (systemd/install.sh does)"
+        ))
     })
-}
-
-/// Writes the curve as it grows, and the policy and the figure at every checkpoint.
-struct Files<'a> {
-    args: &'a TrainRlArgs,
-    csv: std::io::BufWriter<std::fs::File>,
-    curve_path: PathBuf,
-    plot_dir: PathBuf,
-    bar: ProgressBar,
-    write_err: Option<std::io::Error>,
-}
-
-impl Observer for Files<'_> {
-    fn episode(&mut self, r: &EpisodeRecord) {
-        self.bar.inc(1);
-        if let Some((s, ret)) = r.eval {
-            self.bar.set_message(format!("eval success {:.0} %, return {ret:.0}", 100.0 * s));
-        }
-        if let Err(e) = writeln!(self.csv, "{}", csv_line(r)) {
-            self.write_err.get_or_insert(e);
-        }
-    }
-
-    fn checkpoint(&mut self, policy: &PolicyFile, curve: &[EpisodeRecord]) -> anyhow::Result<()> {
-        if let Some(e) = self.write_err.take() {
-            return Err(anyhow::Error::new(e).context(format!("writing {}", self.curve_path.display())));
-        }
-        self.csv.flush().with_context(|| format!("writing {}", self.curve_path.display()))?;
-        let out = &self.args.out;
-        let tmp = out.with_extension("toml.tmp");
-        std::fs::write(&tmp, policy.to_text()).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
-        crate::plots::plot_learning_curve(&self.plot_dir, curve)
-            .with_context(|| format!("writing the learning curve into {}", self.plot_dir.display()))?;
-        Ok(())
-    }
-}
-
-fn run_rl(a: &TrainRlArgs) -> Result<(), CliError> {
-    let cfg = config(a)?;
-    let curve_path = a.curve.clone().unwrap_or_else(|| a.out.with_extension("curve.csv"));
-    let plot_dir =
-        a.plot.clone().unwrap_or_else(|| a.out.parent().map(Path::to_path_buf).unwrap_or_default());
-    let mut csv = std::io::BufWriter::new(
-        std::fs::File::create(&curve_path).with_context(|| format!("creating {}", curve_path.display()))?,
-    );
-    writeln!(csv, "episode,return,success,critic_loss,actor_loss,eval_success,eval_return")
-        .with_context(|| format!("writing {}", curve_path.display()))?;
-    let mut files =
-        Files { args: a, csv, curve_path, plot_dir, bar: progress(cfg.episodes), write_err: None };
-    let t0 = Instant::now();
-    let out = train(&cfg, &mut files)?;
-    files.bar.finish_and_clear();
-    let t = &out.policy.training;
-    eprintln!(
-        "trained {} episodes in {:.0} s ({}); last evaluation: {:.0} % of {} episodes within 0.05 m",
-        t.episodes,
-        t0.elapsed().as_secs_f64(),
-        t.stopped,
-        100.0 * t.final_success_rate,
-        cfg.eval_episodes
-    );
-    eprintln!(
-        "wrote {}, {} and the learning curve in {}",
-        a.out.display(),
-        files.curve_path.display(),
-        files.plot_dir.display()
-    );
-    Ok(())
-}
-
-/// One CSV line; empty evaluation cells between evaluations, empty losses before learning.
-pub fn csv_line(r: &EpisodeRecord) -> String {
-    let num = |v: f64| if v.is_finite() { format!("{v}") } else { String::new() };
-    let (es, er) = r.eval.map_or((String::new(), String::new()), |(s, ret)| (num(s), num(ret)));
-    format!(
-        "{},{},{},{},{},{es},{er}",
-        r.episode,
-        num(r.ret),
-        u8::from(r.success),
-        num(r.critic_loss),
-        num(r.actor_loss)
-    )
-}
-
-fn progress(n: u64) -> ProgressBar {
-    let bar = ProgressBar::new(n);
-    let style =
-        ProgressStyle::with_template("[{bar:40}] {pos}/{len} episodes, {elapsed} elapsed, {eta} left  {msg}")
-            .expect("static template");
-    bar.set_style(style);
-    bar
 }

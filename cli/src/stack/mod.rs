@@ -3,6 +3,7 @@
 //! private iceoryx2 prefix, for `obqac demo` and the hardware-in-the-loop tests.
 
 pub mod config;
+pub mod interrupt;
 pub mod observe;
 pub mod process;
 pub mod remote;
@@ -11,6 +12,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 pub use config::StackSpec;
+pub use interrupt::Interrupt;
 pub use observe::Observer;
 pub use process::{Proc, find_binary, free_udp_port, test_binary, wait_until};
 pub use remote::FakeRemote;
@@ -50,7 +52,11 @@ pub enum StackError {
     Io(#[from] std::io::Error),
 }
 
-/// A running stack; dropping it kills every process and removes the prefix's shared memory.
+/// How long each process may take to exit on SIGTERM when a stack is dropped (its recording closed).
+pub const DROP_GRACE: Duration = Duration::from_secs(3);
+
+/// A running stack; dropping it stops every process (SIGTERM in reverse start order, SIGKILL after
+/// [`DROP_GRACE`]) and removes the prefix's shared memory, on a panic too.
 pub struct Stack {
     /// The specification it was started from.
     pub spec: StackSpec,
@@ -135,11 +141,7 @@ impl Stack {
 
 impl Drop for Stack {
     fn drop(&mut self) {
-        for p in &mut self.procs {
-            p.kill();
-        }
-        self.procs.clear();
-        remove_shared_memory(&self.spec.prefix);
+        self.shutdown(DROP_GRACE);
     }
 }
 

@@ -1,8 +1,15 @@
 //! Child processes of a launched stack: spawned with their output in a log file, signalled, reaped,
-//! and killed on drop so that nothing outlives the launcher.
+//! and stopped on drop so that nothing outlives the launcher.
+//!
+//! Each child runs in a process group of its own (a terminal's Ctrl-C reaches the launcher only,
+//! which then stops the stack in order) and asks the kernel for SIGTERM when the launcher dies
+//! (`PR_SET_PDEATHSIG`), so even a SIGKILLed launcher leaves no process behind and each child
+//! still closes its files. The death signal follows the thread that spawned the child: spawn
+//! from a thread that outlives the stack (the main thread, or the test's own thread).
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -58,6 +65,22 @@ impl Proc {
         cmd.args(args).stdin(Stdio::null()).stdout(out).stderr(err);
         for (k, v) in env {
             cmd.env(k, v);
+        }
+        let launcher = std::process::id() as libc::pid_t;
+        // SAFETY: only async-signal-safe calls (setpgid, prctl, getppid) between fork and exec.
+        unsafe {
+            cmd.pre_exec(move || {
+                if libc::setpgid(0, 0) != 0
+                    || libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) != 0
+                {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The launcher died before the request took effect: nobody will signal us.
+                if libc::getppid() != launcher {
+                    return Err(std::io::Error::other("the launcher exited during start-up"));
+                }
+                Ok(())
+            });
         }
         let child = cmd.spawn()?;
         Ok(Self { name: name.to_string(), child, log, status: None })

@@ -7,5 +7,4 @@ mod config_example;
 mod daemon_process;
 mod plots;
 mod replay;
-mod train_rl;
 mod tune;

@@ -1,6 +1,6 @@
-//! The braking-aware law against the authors' law on paper-sim, start by start (issue 13's
-//! required target): on the 100 random starts of seed 1 (the ones `obqac compare --scenario
-//! paper-sim --trials 100 --seed 1` runs) and on 24 deterministic starts 3 m away (bearings
+//! The braking-aware law against the authors' law on paper-sim, start by start: on the 100
+//! random starts of seed 1 (the ones `obqac compare --scenario paper-sim --trials 100 --seed 1`
+//! runs) and on 24 deterministic starts 3 m away (bearings
 //! 0..315 degrees by 45, heading offsets 0, 90 and 180 degrees), its Xi is lower on every start,
 //! its reach-step median is at most 220 and it never leaves the velocity or rate box.
 
@@ -59,11 +59,9 @@ fn the_braking_law_has_a_lower_xi_than_the_authors_law_on_every_start() {
         assert_eq!(b.constraint_violations, 0, "{name}");
         assert!(b.reach_step.is_some(), "{name}: the braking law never reached");
     }
-    // The mean and the reach-step median over the seed-1 starts, as `obqac compare` reports them.
-    let (authors, braking): (Vec<&Metrics>, Vec<&Metrics>) =
-        runs[..100].iter().map(|(_, a, b)| (a, b)).unzip();
-    let mean_xi = |ms: &[&Metrics]| Stat::of(ms.iter().map(|m| m.xi)).unwrap().mean;
-    assert!(mean_xi(&braking) < mean_xi(&authors));
+    // The reach-step median over the seed-1 starts, as `obqac compare` reports it (a lower mean
+    // Xi follows from the per-start check above).
+    let braking: Vec<&Metrics> = runs[..100].iter().map(|(_, _, b)| b).collect();
     let median = Stat::of(braking.iter().filter_map(|m| m.reach_step).map(|s| s as f64)).unwrap().median;
     assert!(median <= 220.0, "reach-step median {median}");
 }

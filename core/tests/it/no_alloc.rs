@@ -159,16 +159,13 @@ fn the_rl_step_allocates_nothing() {
 
 #[test]
 fn the_nmpc_and_inmpc_steps_allocate_as_documented() {
-    // Not claimed allocation-free: the README says they allocate in their solver every step. This
-    // pins that (a solver that stops allocating fails here, and the README and the loop test
-    // should then claim it).
+    // Not claimed allocation-free: the README says they allocate in their solver. This pins that
+    // (a solver that stops allocating fails here, and the README and the loop test should then
+    // claim it). How many per step depends on the solver's iterations, which its wall-clock
+    // limit (Clarabel's time limit) cuts on a loaded machine: 73 in 100 steps was seen under load.
     for kind in [ControllerKind::Nmpc, ControllerKind::Inmpc] {
         let n = allocations_of_kind(kind, 150);
         println!("{}: {n} allocations in 100 steps", kind.name());
-        assert!(
-            n >= 100,
-            "{}: {n} allocations in 100 steps (documented: at least one per step)",
-            kind.name()
-        );
+        assert!(n > 0, "{}: no allocation in 100 steps (documented: it allocates)", kind.name());
     }
 }

@@ -1,12 +1,11 @@
-//! `ctl status` carries the daemon's CPU latency request as the loop thread stored it in the shared
-//! atomics: state, errno and the bound asked for.
-
-use std::sync::atomic::Ordering;
+//! `ctl status` carries the daemon's CPU latency request as the loop thread's real-time set-up
+//! achieved it: state, errno and the bound asked for, stored by the loop thread
+//! ([`Shared::store_cpu_latency`]) and read by the reply.
 
 use obqac_daemon::engine::Engine;
 use obqac_daemon::prepared::Prepared;
 use obqac_daemon::telemetry::Shared;
-use obqac_ipc::rt_thread::{CpuLatencyState, RtRequest, setup_this_thread};
+use obqac_ipc::rt_thread::{CpuLatencyError, CpuLatencyState, RtRequest, RtSetup, setup_this_thread};
 use obqac_ipc::{ConfigFile, CtlCommand, CtlRequest};
 
 fn engine(text: &str) -> Engine {
@@ -22,16 +21,35 @@ fn status(e: &mut Engine, shared: &Shared) -> obqac_ipc::CtlReply {
     )
 }
 
+/// A set-up whose request was refused with `errno`, asking for `us`.
+fn refused(errno: i32, us: i32) -> RtSetup {
+    let mut s = setup_this_thread(RtRequest { cpu_latency_us: -1, ..RtRequest::NOTHING });
+    s.cpu_latency = Some(Err(CpuLatencyError {
+        path: "/dev/cpu_dma_latency".into(),
+        us,
+        source: std::io::Error::from_raw_os_error(errno),
+    }));
+    s
+}
+
 #[test]
-fn the_status_reply_carries_the_cpu_latency_request_from_the_shared_atomics() {
+fn a_refused_request_is_reported_with_its_reason_and_bound() {
     let mut e = engine("[controller]\npose_source = \"odometry\"\n");
     assert_eq!(e.prepared().cfg.controller().cpu_latency_us, 0, "the default asks for 0 us");
+    for (errno, us, state) in
+        [(libc::EACCES, 0, CpuLatencyState::NoPermission), (libc::ENOENT, 20, CpuLatencyState::NoDevice)]
+    {
+        let shared = Shared::default();
+        shared.store_cpu_latency(&refused(errno, us));
+        let r = status(&mut e, &shared);
+        assert_eq!(
+            (CpuLatencyState::from_u8(r.cpu_latency), r.cpu_latency_errno, r.cpu_latency_us),
+            (state, errno, us)
+        );
+    }
     let shared = Shared::default();
-    shared.cpu_latency_state.store(CpuLatencyState::NoPermission as u8, Ordering::Relaxed);
-    shared.cpu_latency_errno.store(libc::EACCES, Ordering::Relaxed);
-    shared.cpu_latency_us.store(0, Ordering::Relaxed);
+    shared.store_cpu_latency(&refused(libc::EACCES, 0));
     let r = status(&mut e, &shared);
-    assert_eq!((r.cpu_latency, r.cpu_latency_errno, r.cpu_latency_us), (2, libc::EACCES, 0));
     assert_eq!(
         CpuLatencyState::from_u8(r.cpu_latency).describe(r.cpu_latency_errno, r.cpu_latency_us),
         "not held: no permission (Permission denied; asked 0 us)"
@@ -40,16 +58,13 @@ fn the_status_reply_carries_the_cpu_latency_request_from_the_shared_atomics() {
 
 #[test]
 fn what_the_set_up_achieved_is_what_the_reply_says() {
-    // The same steps as `runtime::spawn`: set up, store, answer.
     let mut e = engine("[controller]\npose_source = \"odometry\"\ncpu_latency_us = 50\n");
     let c = e.prepared().cfg.controller();
-    let req = RtRequest { cpu_latency_us: c.cpu_latency_us, ..RtRequest::NOTHING };
+    let req = obqac_daemon::runtime::rt_request(c);
+    assert_eq!(req.cpu_latency_us, 50, "the configured bound reaches the request");
     let setup = std::thread::spawn(move || setup_this_thread(req)).join().unwrap();
-    let (state, errno, us) = setup.cpu_latency_state();
     let shared = Shared::default();
-    shared.cpu_latency_state.store(state as u8, Ordering::Relaxed);
-    shared.cpu_latency_errno.store(errno, Ordering::Relaxed);
-    shared.cpu_latency_us.store(us, Ordering::Relaxed);
+    shared.store_cpu_latency(&setup);
     let r = status(&mut e, &shared);
     assert_eq!(r.cpu_latency_us, 50);
     match &setup.cpu_latency {
@@ -64,9 +79,12 @@ fn what_the_set_up_achieved_is_what_the_reply_says() {
         None => panic!("asked for 50 us"),
     }
     let off = engine("[controller]\npose_source = \"odometry\"\ncpu_latency_us = -1\n");
-    assert_eq!(off.prepared().cfg.controller().cpu_latency_us, -1);
-    let s = setup_this_thread(RtRequest { cpu_latency_us: -1, ..RtRequest::NOTHING });
-    assert_eq!(s.cpu_latency_state(), (CpuLatencyState::Off, 0, -1));
+    let shared = Shared::default();
+    shared.store_cpu_latency(&setup_this_thread(obqac_daemon::runtime::rt_request(
+        off.prepared().cfg.controller(),
+    )));
+    let r = status(&mut engine("[controller]\npose_source = \"odometry\"\n"), &shared);
+    assert_eq!((CpuLatencyState::from_u8(r.cpu_latency), r.cpu_latency_us), (CpuLatencyState::Off, -1));
 }
 
 #[test]

@@ -14,7 +14,6 @@
 //! sample iceoryx2 dropped from the test's full subscriber buffer (a `LATEST` topic keeps the
 //! newest few, by design) as a driver's fault; see [`assert_lost_only_to_overflow`].
 
-
 use std::ops::Range;
 use std::time::Duration;
 

@@ -14,6 +14,8 @@ fn corpus_dir() -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir.to_path_buf())
     } else {
+        // CI has the corpus beside the clone: there a missing corpus is a failure, not a pass.
+        assert!(std::env::var_os("CI").is_none(), "gpsd corpus missing at {} under CI", dir.display());
         println!("SKIP: gpsd corpus not found at {} (it is not part of a user's clone)", dir.display());
         None
     }

@@ -1,8 +1,8 @@
 //! The integration tests of this crate, as one test binary (one link against the workspace's
 //! dependencies instead of one per file).
 
-mod common;
 mod broken_pipe;
+mod common;
 mod end_to_end;
 mod exit_status;
 mod gpsd_corpus;

@@ -2,7 +2,6 @@
 //! recordings generated here (so the test also runs where the corpus is missing), plus
 //! `--realtime` pacing.
 
-
 use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
@@ -30,6 +29,8 @@ fn run_json(exe: &str, args: &[&str]) -> Vec<Value> {
 fn gps_replay_of_the_trimble_rtk_log() {
     let log = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/testdata/gpsd/nmea-rtk.log"));
     if !log.exists() {
+        // CI has the corpus beside the clone: there a missing log is a failure, not a pass.
+        assert!(std::env::var_os("CI").is_none(), "{} missing under CI", log.display());
         println!("SKIP: {} not found (the gpsd corpus is not part of a user's clone)", log.display());
         return;
     }

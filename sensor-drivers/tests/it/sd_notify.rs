@@ -4,7 +4,6 @@
 //! every half interval while it waits for the port, say `STATUS=port open` when the simulated
 //! sensor's pseudo-terminal appears, and `STOPPING=1` on SIGTERM (then exit 0).
 
-
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 

@@ -201,9 +201,13 @@ fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
 /// bridge's priorities. Runs without privileges: another user's access is judged from the mode
 /// bits, its real-time rights from its unit.
 fn service_users(config: &Path) {
-    let Ok(nobody) = Command::new("id").args(["-u", "nobody"]).output() else { return };
-    if !nobody.status.success() || me() == "nobody" {
-        return; // the checks need a user other than the one running the test
+    let nobody = Command::new("id").args(["-u", "nobody"]).output();
+    if !nobody.is_ok_and(|o| o.status.success()) || me() == "nobody" {
+        // The checks need a user other than the one running the test: Debian always has
+        // `nobody`, so under CI its absence is a failure, not a pass.
+        assert!(std::env::var_os("CI").is_none(), "no user `nobody` other than the tests' under CI");
+        println!("SKIP: the service-user checks need a user `nobody` other than the one running the tests");
+        return;
     }
     let with_priorities = variant(
         config,

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use crate::common::Hil;
 use obqac_core::sim::Scenario;
-use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, mono_ns};
+use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, CtlOutcome, mono_ns};
 
 /// No actuator lag, so the fake robot's true velocity is its commanded velocity.
 const NO_LAG: &str = "[fake_go1]\nvelocity_tau_s = 0.0\n";
@@ -98,15 +98,23 @@ fn gps_kill9_holds_within_the_freshness_limit_and_tracking_resumes_after_restart
 #[test]
 fn a_degrading_fix_holds_and_tracking_resumes_after_recovery_and_an_operator_resume() {
     let _x = common::exclusive();
-    // RTK fixed, then float at 6 s, none at 8 s, fixed again at 10 s (times from the fake's start)
+    // RTK fixed, then float at 6 s, none at 8 s, fixed again at 14 s (times from the fake's start)
     let mut h = launch(
         "fix_quality",
-        "[fake_sensors]\ngps_quality_script = [[0.0, 4.0], [6.0, 5.0], [8.0, 0.0], [10.0, 4.0]]\n",
+        "[fake_sensors]\ngps_quality_script = [[0.0, 4.0], [6.0, 5.0], [8.0, 0.0], [14.0, 4.0]]\n",
     );
     let s = wait_state(&mut h, ControllerState::Hold, Duration::from_secs(12));
+    let t_hold = std::time::Instant::now();
     assert_ne!(s.hold_causes & ControllerStatus::HOLD_GNSS_QUALITY, 0, "hold causes {:#x}", s.hold_causes);
     time_to_standstill(&mut h, s.t_ns, Duration::from_secs(1));
-    // no resume while the fix is bad; accepted once RTK fixed is back
+    // No resume while the fix is bad: refused, and the robot keeps holding (the hold came at 6 s
+    // of the script at the latest, so the fix is bad for 8 s more; asked within 4 s of the hold).
+    let refused = h.obs.ctl(CtlCommand::Resume).expect("the controller answers");
+    assert!(t_hold.elapsed() < Duration::from_secs(4), "the test itself was too slow to ask in time");
+    assert_ne!(CtlOutcome::from_u8(refused.outcome), CtlOutcome::Accepted, "resume accepted on a bad fix");
+    h.run_for(Duration::from_millis(300));
+    assert_eq!(h.state(), Some(ControllerState::Hold), "left hold while the fix is bad");
+    // accepted once RTK fixed is back
     resume_and_walk(&mut h);
     finish(h);
 }

@@ -74,6 +74,13 @@ fn the_daemon_links_no_plotting_parallelism_driver_or_bridge_crate() {
     );
 }
 
+/// The tool (`cargo run --bin obqac -- demo` builds it first) needs neither the trainer's network
+/// library (`obqac-train`'s) nor the live view's WebSocket server (`obqac-live`'s own binary).
+#[test]
+fn the_tool_links_no_network_library_or_websocket_server() {
+    assert_none_of("obqac", &["candle-core", "candle-nn", "tokio", "obqac-train"]);
+}
+
 #[test]
 fn the_core_forbids_unsafe_code() {
     let lib = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../core/src/lib.rs")).unwrap();

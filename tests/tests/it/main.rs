@@ -2,6 +2,7 @@
 //! dependencies instead of one per file).
 
 mod common;
+mod demo_signals;
 mod doctor;
 mod faults;
 mod layout;

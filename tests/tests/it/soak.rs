@@ -1,5 +1,5 @@
 //! A long run of the whole stack (ignored by default; run it with
-//! `cargo test --release -p obqac-hil-tests --test soak -- --ignored --nocapture`, optionally with
+//! `cargo test --release -p obqac-hil-tests --test it soak -- --ignored --nocapture`, optionally with
 //! `OBQAC_SOAK_S=600`): zero missed deadlines, no memory growth of the controller, loop statistics,
 //! with the controller and the bridge at the deployment's real-time set-up (needs the rights).
 
@@ -10,13 +10,16 @@ use std::time::Duration;
 use obqac_core::sim::Scenario;
 use obqac_ipc::{ControllerState, CtlCommand};
 
+/// The resident set of `pid`; a process gone or a status unread fails the test (a 0 would pass
+/// the growth check).
 fn rss_kib(pid: u32) -> u64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .unwrap_or_else(|e| panic!("cannot read the status of the controller (pid {pid}): {e}"));
     status
         .lines()
         .find_map(|l| l.strip_prefix("VmRSS:"))
         .and_then(|v| v.split_whitespace().next()?.parse().ok())
-        .unwrap_or(0)
+        .unwrap_or_else(|| panic!("no VmRSS in the status of pid {pid}:\n{status}"))
 }
 
 #[test]

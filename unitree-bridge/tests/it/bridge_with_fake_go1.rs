@@ -1,7 +1,6 @@
 //! The bridge and the fake Go1 together, as separate processes on loopback, driven through
 //! iceoryx2 like the controller would.
 
-
 use std::time::{Duration, Instant};
 
 use crate::common::{Stack, wait_for};

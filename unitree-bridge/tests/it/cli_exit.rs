@@ -2,7 +2,6 @@
 //! line (no backtrace even with `RUST_BACKTRACE=1`), 1 for a runtime failure, and output to a
 //! reader that went away (broken pipe) ending quietly with status 0.
 
-
 use std::io::{BufRead, BufReader};
 use std::net::UdpSocket;
 use std::os::fd::{FromRawFd, OwnedFd};

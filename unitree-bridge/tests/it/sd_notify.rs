@@ -3,7 +3,6 @@
 //! `WATCHDOG=1` at least every half interval, report the robot link in `STATUS=` and say
 //! `STOPPING=1` on SIGTERM.
 
-
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 

@@ -1,4 +1,5 @@
-//! `obqac train rl` as a user runs it: a tiny training run (a few short episodes) through the real
+//! `obqac train rl` as a user runs it (the tool runs this crate's `obqac-train` beside it): a
+//! tiny training run (a few short episodes) through the real
 //! binary writes a policy file, a learning curve and its figure; the actor's loss falls; the
 //! file round-trips and is reproduced from the seed; `obqac sim --controller rl` runs it; a bad
 //! policy file is refused with its name.
@@ -9,9 +10,12 @@ use std::process::{Command, Output};
 use obqac_core::control::rl::policy::PolicyFile;
 
 fn obqac(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_obqac"))
+    Command::new(obqac::stack::test_binary("obqac"))
         .args(args)
         .env_remove("RAYON_NUM_THREADS")
+        // as a user runs the built tool: it finds `obqac-train` beside it (cargo built every binary
+        // of the workspace before the tests) instead of building it again under `cargo run` rules
+        .env_remove("CARGO")
         .output()
         .expect("obqac runs")
 }

@@ -1,18 +1,15 @@
-//! `obqac train rl`: the paper's RL baseline trained here, reproducibly from a seed. The agent
-//! (a 1-D DDPG, [`ddpg`]) learns on one body axis ([`env`]); the controller in `obqac-core` uses
-//! it twice (x and y). Every random number (initial weights, episodes, exploration noise,
-//! minibatches) comes from one ChaCha8 stream per purpose seeded from `--seed`.
-
-pub mod ddpg;
-pub mod env;
+//! The training loop: episodes, exploration, replay, evaluations and the stopping rule. Every
+//! random number (initial weights, episodes, exploration noise, minibatches) comes from one
+//! ChaCha8 stream per purpose seeded from `--seed`.
 
 use anyhow::{Result, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use ddpg::{Batch, Ddpg, DdpgConfig, Losses};
-use env::{Env, EnvConfig, REACH_M};
+use crate::ddpg::{Batch, Ddpg, DdpgConfig, Losses};
+use crate::env::{Env, EnvConfig, REACH_M};
+pub use obqac::train::EpisodeRecord;
 use obqac_core::control::rl::policy::{self, Actor, OBS, PolicyFile, Scaling, TrainingSettings};
 
 /// Everything a run depends on.
@@ -44,23 +41,6 @@ pub struct TrainConfig {
     pub stop_after: u64,
     /// Evaluation success rate that counts as converged.
     pub stop_success: f64,
-}
-
-/// One line of the learning curve.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpisodeRecord {
-    /// 1-based episode.
-    pub episode: u64,
-    /// Sum of rewards (with exploration noise).
-    pub ret: f64,
-    /// Ended within 0.05 m of the target.
-    pub success: bool,
-    /// Mean critic loss of the episode's updates (NaN: none yet).
-    pub critic_loss: f64,
-    /// Mean actor loss.
-    pub actor_loss: f64,
-    /// Greedy evaluation after this episode: (success rate, mean return).
-    pub eval: Option<(f64, f64)>,
 }
 
 /// A finished run.

@@ -1,0 +1,4 @@
+//! The integration tests of this crate, as one test binary (one link against the workspace's
+//! dependencies instead of one per file).
+
+mod train_rl;
