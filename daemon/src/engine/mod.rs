@@ -4,9 +4,22 @@
 //!
 //! Allocation-free after construction: the controller (closed-form ones), the reference window
 //! (preallocated scratch), the histograms and the state machine touch only owned memory.
+//!
+//! A cycle's parts, one module each: `step` (the timed controller step), `decide` (the deadline
+//! rule, what is published, the end of the path), `record` and `status` (what the cycle records
+//! and publishes, the status made from the record); `anchor` places the path.
+
+mod anchor;
+mod decide;
+mod record;
+mod status;
+mod step;
+
+pub use anchor::{AnchorTransform, anchored_window, resume_index};
+pub use decide::AT_REST;
 
 use obqac_ipc::{
-    ControllerState, ControllerStatus, CtlCommand, CtlOutcome, CtlReply, CtlRequest, GnssFix, VelocityCommand,
+    ControllerState, ControllerStatus, CtlCommand, CtlOutcome, CtlReply, CtlRequest, VelocityCommand,
 };
 
 use super::pose::{self, Inputs, Pose};
@@ -14,98 +27,10 @@ use super::prepared::Prepared;
 use super::remote::RemoteWatch;
 use super::state_machine::{Actions, StateMachine};
 use super::telemetry::{CycleRecord, Event, Histogram, RemoteAction, RemoteRecord, Shared, flags};
-use obqac_core::control::StepInput;
-use obqac_core::model::{Control, State, planar_distance, state_error, wrap_angle};
-use obqac_core::path::{Anchor, Reference};
-
-/// Commands below this magnitude on every axis count as "at rest" for the end of the path.
-pub const AT_REST: f64 = 1e-3;
-
-/// The rigid transform of `anchor = "start_pose"`: the path's first pose moved onto the robot.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnchorTransform {
-    rot: f64,
-    sin: f64,
-    cos: f64,
-    p0: [f64; 2],
-    q0: [f64; 2],
-}
-
-impl AnchorTransform {
-    /// The transform putting `reference.at(0)` onto `q0` with heading `q0.theta`.
-    pub fn new(reference: &Reference, q0: &[f64; 4]) -> Self {
-        let p0 = reference.at(0);
-        let rot = wrap_angle(q0[0] - p0[0]);
-        let (sin, cos) = rot.sin_cos();
-        Self { rot, sin, cos, p0: [p0[1], p0[2]], q0: [q0[1], q0[2]] }
-    }
-
-    /// Applies the transform to one reference pose.
-    pub fn apply(&self, p: &State) -> State {
-        let (dx, dy) = (p[1] - self.p0[0], p[2] - self.p0[1]);
-        State::new(
-            p[0] + self.rot,
-            self.q0[0] + self.cos * dx - self.sin * dy,
-            self.q0[1] + self.sin * dx + self.cos * dy,
-            p[3],
-        )
-    }
-}
-
-/// Fills `out` (preallocated) with the reference window `P_k .. P_{k+preview}`, anchored.
-pub fn anchored_window(
-    reference: &Reference,
-    anchor: Option<&AnchorTransform>,
-    k: usize,
-    preview: usize,
-    out: &mut Vec<State>,
-) {
-    out.clear();
-    for p in reference.window(k, preview) {
-        out.push(match anchor {
-            Some(a) => a.apply(p),
-            None => *p,
-        });
-    }
-}
-
-/// Where to resume on a new path: the reference nearest the robot (by position) within lap `lap`
-/// of the new reference, so that a changed path or speed neither skips nor repeats laps and the
-/// robot does not chase a reference that a kept index would put somewhere else. Ties go to the
-/// earlier index. Allocates nothing; scans one lap's references once, in the resume cycle (a few
-/// microseconds per thousand references).
-pub fn resume_index(
-    reference: &Reference,
-    anchor: Option<&AnchorTransform>,
-    lap: u32,
-    q: &[f64; 4],
-) -> usize {
-    let last = reference.last_index;
-    let start = ((lap as f64 * reference.steps_per_lap).round() as usize).min(last);
-    let end = (((lap + 1) as f64 * reference.steps_per_lap).round() as usize).clamp(start, last);
-    if !(q[1].is_finite() && q[2].is_finite()) {
-        return start;
-    }
-    let mut best = (f64::INFINITY, start);
-    for (i, p) in reference.poses().iter().enumerate().take(end + 1).skip(start) {
-        let p = anchor.map_or(*p, |a| a.apply(p));
-        let d = (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
-        if d < best.0 {
-            best = (d, i);
-        }
-    }
-    best.1
-}
-
-/// Latitude, longitude and ellipsoidal height of the newest fix, for the record (NaN: none).
-fn gnss_llh(fix: Option<&GnssFix>) -> [f64; 3] {
-    fix.map_or([f64::NAN; 3], |f| [f.lat_deg, f.lon_deg, f.alt_msl_m + f.geoid_sep_m])
-}
-
-/// The newest stamps of the inputs, for the record.
-fn input_seqs(i: &Inputs) -> [u64; 3] {
-    [i.gnss.map_or(0, |s| s.seq), i.imu.map_or(0, |s| s.seq), i.robot.map_or(0, |s| s.seq)]
-}
+use obqac_core::model::{Control, State};
+use obqac_core::path::Anchor;
+use record::Cycle;
+use step::Step;
 
 /// The result of one cycle.
 #[derive(Debug, Clone, Copy)]
@@ -425,12 +350,16 @@ impl Engine {
         }
     }
 
-    /// How much longer than one period ago the previous cycle woke up, ns (0 for the first cycle):
-    /// covers a stop anywhere in the loop, in its sleep as well as in a cycle.
-    fn stall_ns(&mut self, t_wake_ns: u64) -> u64 {
+    /// Latches a stall hold when the previous cycle woke up more than a period plus
+    /// `max_stall_s` ago: covers a stop anywhere in the loop, in its sleep as well as in a cycle.
+    fn watch_stall(&mut self, t_wake_ns: u64) {
         let gap = self.last_wake_ns.map_or(0, |t| t_wake_ns.saturating_sub(t));
         self.last_wake_ns = Some(t_wake_ns);
-        gap.saturating_sub(self.prepared.period_ns())
+        let stalled_ns = gap.saturating_sub(self.prepared.period_ns());
+        if stalled_ns > self.prepared.max_stall_ns {
+            self.sm.stall();
+            self.event(Event::Stall { cycle: self.cycle, stalled_ns });
+        }
     }
 
     /// Adds skipped grid slots (counted in the status).
@@ -445,185 +374,43 @@ impl Engine {
     /// `clock` is the monotonic clock (a parameter so that tests can drive time).
     pub fn end_cycle(&mut self, t_grid_ns: u64, t_wake_ns: u64, clock: impl Fn() -> u64) -> CycleOutput {
         let before = self.sm.state();
-        let stalled_ns = self.stall_ns(t_wake_ns);
-        if stalled_ns > self.prepared.max_stall_ns {
-            self.sm.stall();
-            self.event(Event::Stall { cycle: self.cycle, stalled_ns });
-        }
+        self.watch_stall(t_wake_ns);
         let actions = self.sm.cycle(t_wake_ns);
         self.apply_actions(actions);
-        let p = &mut *self.prepared;
         let lateness_ns = t_wake_ns.saturating_sub(t_grid_ns);
-        let late = lateness_ns > p.max_lateness_ns();
-        let mut rec_flags = std::mem::take(&mut self.pending_flags);
-        if late {
-            rec_flags |= flags::LATE;
-        }
-        if self.stopping {
-            rec_flags |= flags::STOPPING;
-        }
+        let late = lateness_ns > self.prepared.max_lateness_ns();
+        let pending_flags = std::mem::take(&mut self.pending_flags);
         let k = self.k;
+        let p = &mut *self.prepared;
         anchored_window(&p.reference, self.anchor.as_ref(), k, p.preview, &mut p.window);
         let p_k = p.window[0];
         let p_next = p.window.get(1).copied().unwrap_or(p_k);
-        let q = State::from(self.pose.q);
-
         let tracking = self.sm.state() == ControllerState::Tracking;
-        let mut compute_ns = 0;
-        let mut u_ctrl = [f64::NAN; 4];
-        let mut slack = [f64::NAN; 4];
-        let mut overrun = false;
-        let mut u = Control::zeros();
-        let mut hold = true;
-        if tracking && !late {
-            let t0 = clock();
-            let out = p.controller.step(&StepInput {
-                q,
-                reference: &p.window,
-                u_prev: self.u_prev,
-                clock: &obqac_ipc::MonoClock,
-                deadline: None,
-            });
-            let extra = p.debug_extra_ns();
-            if extra > 0 {
-                while clock() < t0 + extra {
-                    std::hint::spin_loop();
-                }
-            }
-            compute_ns = clock() - t0;
-            self.compute.add(compute_ns);
-            overrun = compute_ns > p.budget_ns();
-            rec_flags |= flags::STEPPED;
-            if out.fallback {
-                rec_flags |= flags::FALLBACK;
-            }
-            u_ctrl = out.u.into();
-            slack = out.slack.into();
+        let step = if tracking && !late {
+            let s = step::step(p, State::from(self.pose.q), self.u_prev, &clock);
+            self.compute.add(s.compute_ns);
             self.k += 1;
-            if !overrun && out.u.iter().all(|v| v.is_finite()) {
-                u = out.u;
-                hold = false;
-            }
-        }
-        if overrun {
-            rec_flags |= flags::OVERRUN;
-        }
-        let missed = late || overrun;
-        if missed {
+            s
+        } else {
+            Step::NONE
+        };
+        let past_end = self.k > self.prepared.reference.last_index;
+        let verdict = decide::decide(&mut self.sm, tracking, late, past_end, &step);
+        if verdict.missed {
             self.overruns += 1;
         }
-        self.sm.deadline(missed);
-        if self.sm.state() != ControllerState::Tracking {
-            hold = true;
-            u = Control::zeros();
-        }
-        let u_prev_used = self.u_prev;
-        self.u_prev = u;
-        if tracking
-            && self.sm.state() == ControllerState::Tracking
-            && self.k > p.reference.last_index
-            && u.iter().all(|v| v.abs() < AT_REST)
-        {
-            self.sm.finish();
-        }
+        let u_prev = std::mem::replace(&mut self.u_prev, verdict.command());
         self.lateness.add(lateness_ns);
-        let state = self.sm.state();
-        let mut causes = self.sm.causes();
-        if missed {
-            causes |= ControllerStatus::HOLD_DEADLINE;
-        }
-        if self.stopping {
-            causes |= ControllerStatus::HOLD_SHUTDOWN;
-        }
-        if hold {
-            rec_flags |= flags::HOLD;
-        }
         let t_done = clock();
-        let valid_for = p.valid_for_ns();
-        let command = if hold {
-            VelocityCommand::hold(self.cycle, t_done, valid_for, state)
-        } else {
-            VelocityCommand {
-                seq: self.cycle,
-                t_computed_ns: t_done,
-                valid_until_ns: t_done + valid_for,
-                u: u.into(),
-                body_height_m: p_next[3],
-                hold: 0,
-                state: state as u8,
-                _pad: [0; 6],
-            }
-        };
-        let shown_ref: [f64; 4] = if self.anchor.is_none() && p.cfg.setup.path.anchor == Anchor::StartPose {
-            [f64::NAN; 4]
-        } else {
-            p_k.into()
-        };
-        let e = state_error(&p_k, &q);
-        let robot = self.inputs.robot.filter(|_| self.robot_fresh);
-        let power_w = robot.map_or(f64::NAN, |r| r.battery_power_w());
-        let remote_buttons = robot.map_or(0, |r| r.remote_buttons);
-        let rc = self.remote_counts;
-        let status = ControllerStatus {
-            t_ns: t_wake_ns,
-            cycle: self.cycle,
-            pose: self.pose.q,
-            reference: shown_ref,
-            u: u.into(),
-            pos_err_m: planar_distance(&p_k, &q),
-            heading_err_rad: e[0],
-            compute_ns,
-            lateness_ns,
-            overruns: self.overruns,
-            missed_cycles: self.missed_cycles,
-            input_age_ns: self.pose.ages_ns,
-            hold_causes: causes,
-            lap: p.reference.lap(k),
-            ref_index: k as u64,
-            state: state as u8,
-            _pad: [0; 7],
-            power_w,
-            remote_buttons,
-            remote_last_takeover: rc.last_takeover as u8,
-            _pad2: 0,
-            remote_pauses: rc.pauses,
-            remote_resumes: rc.resumes,
-            remote_takeovers: rc.takeovers,
-            remote_refused: rc.refused,
-            remote_invalid: rc.invalid,
-        };
-        let record = CycleRecord {
-            cycle: self.cycle,
-            t_grid_ns,
-            t_wake_ns,
-            t_pub_ns: 0,
-            lateness_ns,
-            compute_ns,
-            state: state as u8,
-            hold_causes: causes,
-            flags: rec_flags,
-            generation: p.generation,
-            ref_index: k as u64,
-            pose: self.pose.q,
-            anchor: self.anchor_pose,
-            reference: shown_ref,
-            reference_next: p_next.into(),
-            u_prev: u_prev_used.into(),
-            u_ctrl,
-            u: u.into(),
-            slack,
-            input_age_ns: self.pose.ages_ns,
-            input_seq: input_seqs(&self.inputs),
-            overruns: self.overruns,
-            missed_cycles: self.missed_cycles,
-            gnss_llh: gnss_llh(self.inputs.gnss.as_ref()),
-            gnss_sigma_enu: self.inputs.gnss.map_or([f64::NAN; 3], |f| f.sigma_enu),
-            power_w,
-            remote_buttons,
-            remote: rc.record(),
-        };
+        let state = self.sm.state();
+        let valid_for = self.prepared.valid_for_ns();
+        let command = status::command(self.cycle, t_done, valid_for, state, verdict.u, p_next[3]);
+        let cycle = Cycle { t_grid_ns, t_wake_ns, lateness_ns, late, k, p_k, p_next, pending_flags };
+        let record = self.record(&cycle, &step, &verdict, u_prev);
+        let status = status::status(&record, &p_k, self.prepared.reference.lap(k));
         self.last_status = status;
-        if missed {
+        if verdict.missed {
+            let compute_ns = step.compute_ns;
             self.event(Event::Deadline { cycle: self.cycle, compute_ns, lateness_ns });
         }
         self.note_state_change(before);
