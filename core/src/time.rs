@@ -1,7 +1,8 @@
 //! Time as the core sees it: passed in by the caller, never read from the system. The daemon hands
 //! the controllers its monotonic clock, the simulator whatever clock measures its compute times,
 //! and a test a [`ManualClock`] it moves by hand, so a controller's time-dependent decisions (the
-//! NMPC's wall-time cap) are deterministic under test.
+//! NMPC's wall-time cap) are deterministic under test. Also the calendar of a day count, for the
+//! callers that name a date (recording files, the GPS driver's dates).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -57,6 +58,34 @@ impl Clock for FrozenClock {
     }
 }
 
+/// The proleptic Gregorian date `(year, month, day)` of a count of days since 1970-01-01
+/// (Howard Hinnant's `civil_from_days`).
+pub const fn civil_from_days(days: i64) -> (i64, u32, u32) {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
+    (y, m as u32, d as u32)
+}
+
+/// Days since 1970-01-01 of the proleptic Gregorian date `year-month-day`: the inverse of
+/// [`civil_from_days`] (Hinnant's `days_from_civil`).
+pub const fn days_from_civil(year: i64, month: u32, day: u32) -> i64 {
+    let (m, d) = (month as i64, day as i64);
+    let y = if m <= 2 { year - 1 } else { year };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = (m + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -69,5 +98,20 @@ mod tests {
         c.advance(Duration::from_millis(10));
         assert_eq!(c.now(), Duration::from_millis(14));
         assert_eq!(FrozenClock.now(), FrozenClock.now());
+    }
+
+    #[test]
+    fn calendar_dates_of_known_days_and_back() {
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(-1), (1969, 12, 31));
+        assert_eq!(civil_from_days(19_675), (2023, 11, 14));
+        assert_eq!(civil_from_days(days_from_civil(2020, 2, 28) + 1), (2020, 2, 29));
+        assert_eq!(civil_from_days(days_from_civil(2100, 2, 28) + 1), (2100, 3, 1), "no leap day in 2100");
+        assert_eq!(days_from_civil(2000, 3, 1), 11_017);
+        for days in (-800_000..800_000).step_by(97) {
+            let (y, m, d) = civil_from_days(days);
+            assert!((1..=12).contains(&m) && (1..=31).contains(&d), "{days}");
+            assert_eq!(days_from_civil(y, m, d), days);
+        }
     }
 }

@@ -4,7 +4,7 @@
 
 use obqac_ipc::{ControllerStatus, GnssFix, ImuSample, NEVER, RobotState, age_ns};
 
-use obqac_core::gnss::quality_rank as gnss_quality_rank;
+use obqac_core::gnss;
 use obqac_core::setup::{ControllerConfig, PoseSource, ZSource};
 
 /// The pose-related settings of `[controller]` (and `[gps] antenna_lever_arm_m`) in loop units.
@@ -20,8 +20,8 @@ pub struct PoseConfig {
     pub robot_max_age_ns: u64,
     /// Require a fresh robot state with a live link in `gnss_imu` mode too.
     pub require_robot_state: bool,
-    /// Lowest accepted quality rank ([`gnss_quality_rank`]).
-    pub min_quality_rank: u8,
+    /// Lowest accepted GGA quality code, compared by [`gnss::passes`].
+    pub min_gnss_quality: u8,
     /// GPS antenna position in the body frame (forward, left, up), m.
     pub lever_arm_flu: [f64; 3],
     /// Source of z.
@@ -43,7 +43,7 @@ impl PoseConfig {
             imu_max_age_ns: secs_to_ns(c.imu_max_age_s),
             robot_max_age_ns: secs_to_ns(c.robot_max_age_s),
             require_robot_state: c.require_robot_state,
-            min_quality_rank: gnss_quality_rank(c.min_gnss_quality),
+            min_gnss_quality: c.min_gnss_quality,
             lever_arm_flu,
             z_source: c.z_source,
             z_constant_m: c.z_constant_m,
@@ -140,7 +140,7 @@ pub fn assemble(cfg: &PoseConfig, inputs: &Inputs, now_ns: u64) -> Pose {
             }
             let fix = inputs.gnss.filter(|f| {
                 f.position_valid()
-                    && gnss_quality_rank(f.quality) >= cfg.min_quality_rank
+                    && gnss::passes(f.quality, cfg.min_gnss_quality)
                     && f.enu.iter().all(|v| v.is_finite())
             });
             if gnss_ok && fix.is_none() {
@@ -289,7 +289,7 @@ mod tests {
                 assert_eq!(causes, ControllerStatus::HOLD_GNSS_QUALITY, "quality {q}");
             }
         }
-        let c = PoseConfig { min_quality_rank: gnss_quality_rank(5), ..cfg(PoseSource::GnssImu) };
+        let c = PoseConfig { min_gnss_quality: 5, ..cfg(PoseSource::GnssImu) };
         i.gnss = Some(fix(0, 5, [0.0; 3]));
         assert_eq!(assemble(&c, &i, NOW).causes, 0);
         i.gnss = Some(fix(0, 2, [0.0; 3]));

@@ -15,6 +15,13 @@ use crate::ratelog::RateLimit;
 /// The stack's one GNSS quality rank (shared with the controller's pose check).
 pub use obqac_ipc::gnss_quality_rank as quality_rank;
 
+use obqac_core::gnss::passes;
+
+/// The GGA code of a plain GPS fix: as a gate minimum, any fix at all.
+const GPS: u8 = 1;
+/// The GGA code of a DGPS fix: as a gate minimum, any differential fix.
+const DGPS: u8 = 2;
+
 /// The gate's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gate {
@@ -39,40 +46,26 @@ impl Gate {
     /// True when a fix of `quality` with `correction_age` may be used for control. Never for
     /// quality 0: NavCom repeats the last position with quality 0 when the fix is lost.
     pub fn accepts(&self, quality: u8, correction_age_s: Option<f64>) -> bool {
-        if !obqac_core::gnss::passes(quality, self.min_quality) {
+        if !passes(quality, self.min_quality) {
             return false;
         }
         match correction_age_s {
             Some(age) => age <= self.max_correction_age_s,
-            None => !(self.require_correction_age && quality_rank(quality) >= 2),
+            // a differential fix (DGPS or better) must say how old its corrections are
+            None => !(self.require_correction_age && passes(quality, DGPS)),
         }
     }
 }
 
 /// Days since 1970-01-01 of a `yyyymmdd` date (proleptic Gregorian).
 pub fn days_from_date(yyyymmdd: u32) -> i64 {
-    let (y, m, d) = ((yyyymmdd / 10000) as i64, ((yyyymmdd / 100) % 100) as i64, (yyyymmdd % 100) as i64);
-    let y = if m <= 2 { y - 1 } else { y };
-    let era = y.div_euclid(400);
-    let yoe = y - era * 400;
-    let mp = (m + 9) % 12;
-    let doy = (153 * mp + 2) / 5 + d - 1;
-    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    era * 146097 + doe - 719468
+    obqac_core::time::days_from_civil((yyyymmdd / 10000) as i64, (yyyymmdd / 100) % 100, yyyymmdd % 100)
 }
 
 /// `yyyymmdd` of days since 1970-01-01.
 pub fn date_from_days(days: i64) -> u32 {
-    let z = days + 719468;
-    let era = z.div_euclid(146097);
-    let doe = z - era * 146097;
-    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
-    (y * 10000 + m * 100 + d) as u32
+    let (y, m, d) = obqac_core::time::civil_from_days(days);
+    (y * 10000 + i64::from(m) * 100 + i64::from(d)) as u32
 }
 
 /// Epoch assembly state: what earlier sentences said that a GGA needs.
@@ -142,7 +135,7 @@ pub fn fix_from_gga_checked(
     };
     let mut implausible = None;
     // Never a position from quality 0 (or an unknown quality): receivers repeat stale ones.
-    if let (true, Some(lat), Some(lon)) = (quality_rank(quality) > 0, gga.lat_deg, gga.lon_deg) {
+    if let (true, Some(lat), Some(lon)) = (passes(quality, GPS), gga.lat_deg, gga.lon_deg) {
         let h = gga.alt_msl_m.map(|a| a + gga.geoid_sep_m.unwrap_or(0.0));
         let checked = plausibility::check_gga(gga).and_then(|()| {
             let enu = datum.to_enu(lat, lon, h.unwrap_or(datum.height_m));
