@@ -10,6 +10,7 @@
 
 pub mod driver_watch;
 pub mod engine;
+pub mod event_log;
 pub mod loop_timer;
 pub mod pose;
 pub mod prepared;
@@ -18,5 +19,6 @@ pub mod reload;
 pub mod remote;
 pub mod runtime;
 pub mod state_machine;
+pub mod supervisor;
 pub mod telemetry;
 pub mod view;
