@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
+use obqac_core::path::Reference;
 use obqac_ipc::RecorderState;
 
 use super::driver_watch::DriverWatch;
@@ -44,7 +45,7 @@ pub struct Supervisor {
     /// A valid configuration waiting for the loop to take the previous one (the newest wins).
     queued: Option<Box<Prepared>>,
     /// The configuration handed to the loop last, until the loop runs it.
-    pending: Option<(u64, String)>,
+    pending: Option<Handed>,
     last_deadline_log_ns: u64,
     suppressed_deadlines: u64,
     last_flush_ns: u64,
@@ -52,6 +53,13 @@ pub struct Supervisor {
     pool_fallbacks: u64,
     /// The drivers' status for the recording's drivers channel (None: not watched).
     drivers: Option<RecordedDrivers>,
+}
+
+/// What the recording needs of a configuration handed to the loop, once the loop runs it.
+struct Handed {
+    generation: u64,
+    toml: String,
+    reference: Reference,
 }
 
 /// The drivers watched for the recording: their subscribers, their node (dropped after them),
@@ -185,15 +193,16 @@ impl Supervisor {
     /// Once the loop runs the generation handed to it last: records its configuration and tells
     /// systemd.
     fn ack_pending(&mut self) {
-        let Some((generation, toml)) = self.pending.take() else { return };
-        if Shared::get(&self.shared.generation) < generation {
-            self.pending = Some((generation, toml));
+        let Some(h) = self.pending.take() else { return };
+        if Shared::get(&self.shared.generation) < h.generation {
+            self.pending = Some(h);
             return;
         }
         if let Some(rec) = self.recorder.as_mut() {
-            let _ = rec.config(generation, &toml);
+            let _ = rec.config(h.generation, &h.toml);
+            rec.set_reference(h.reference);
         }
-        self.sd.ready(&format!("running generation {generation}"));
+        self.sd.ready(&format!("running generation {}", h.generation));
     }
 
     /// Hands the waiting configuration to the loop once the ring has room (the loop takes at
@@ -205,11 +214,11 @@ impl Supervisor {
         }
         let Some(prepared) = self.queued.take() else { return };
         let next = self.generation + 1;
-        let toml = prepared.toml.clone();
+        let (toml, reference) = (prepared.toml.clone(), prepared.reference.clone());
         match self.to_loop.push(prepared) {
             Ok(()) => {
                 self.generation = next;
-                self.pending = Some((next, toml));
+                self.pending = Some(Handed { generation: next, toml, reference });
                 tracing::info!("reload: generation {next} handed to the loop");
             }
             Err(rtrb::PushError::Full(p)) => self.queued = Some(p),

@@ -80,8 +80,9 @@ fn run(args: Args, prepared: Box<Prepared>) -> anyhow::Result<()> {
     let cfg = prepared.cfg.clone();
     let recorder = if cfg.recorder.enabled {
         match Recorder::create(&cfg.recorder, "obqac", prepared.generation, &prepared.toml) {
-            Ok(r) => {
+            Ok(mut r) => {
                 tracing::info!("recording to {}", r.files()[0].display());
+                r.set_reference(prepared.reference.clone());
                 Ok(Some(r))
             }
             Err(e) => {
