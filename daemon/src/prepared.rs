@@ -316,4 +316,26 @@ mod tests {
         assert_eq!(again.cfg, p.cfg);
         assert_eq!(again.reference, p.reference);
     }
+
+    #[test]
+    fn daemon_md_names_the_declared_restart_only_keys() {
+        const DOC: &str = include_str!("../DAEMON.md");
+        let declared: Vec<String> = restart_only_keys().map(|(s, k)| format!("{s}.{k}")).collect();
+        let paragraph: Vec<&str> = DOC
+            .lines()
+            .skip_while(|l| !l.starts_with("Restart-only keys"))
+            .take_while(|l| !l.is_empty())
+            .collect();
+        let paragraph = paragraph.join(" ");
+        let listed: Vec<&str> = paragraph.split('`').skip(1).step_by(2).collect();
+        assert_eq!(listed, declared, "DAEMON.md's list of restart-only keys");
+        // the [controller] table marks the same keys R
+        let marked: Vec<String> = DOC
+            .lines()
+            .filter_map(|l| l.strip_prefix("| `")?.split_once("` (R) |"))
+            .map(|(k, _)| format!("controller.{k}"))
+            .collect();
+        let controller: Vec<&String> = declared.iter().filter(|k| k.starts_with("controller.")).collect();
+        assert_eq!(marked.iter().collect::<Vec<_>>(), controller, "DAEMON.md's [controller] table");
+    }
 }
