@@ -8,19 +8,15 @@ use std::path::PathBuf;
 use clap::Args;
 use obqac_core::config::schema::Keys;
 use obqac_core::control::ControllerSpec;
-use obqac_core::control::lqr::{LQR_KEYS, LqrConfig};
-use obqac_core::control::mpc::inmpc::INMPC_KEYS;
-use obqac_core::control::mpc::nmpc::NMPC_KEYS;
+use obqac_core::control::lqr::LqrConfig;
 use obqac_core::control::mpc::{InmpcConfig, NmpcConfig};
-use obqac_core::control::rl::{RL_KEYS, RlConfig};
-use obqac_core::path::{PATH_KEYS, PathConfig};
-use obqac_core::setup::{
-    CONTROLLER_KEYS, ControllerConfig, ControllerKind, LIMITS_KEYS, LimitsConfig, OBQAC_KEYS, ObqacConfig,
-};
+use obqac_core::control::rl::RlConfig;
+use obqac_core::path::PathConfig;
+use obqac_core::setup::{ControllerConfig, ControllerKind, LimitsConfig, ObqacConfig};
 use obqac_core::sim::config::SIM_KEYS;
-use obqac_daemon::prepared::{Prepared, lever_arm};
-use obqac_daemon::recorder::{RECORDER_KEYS, RecorderConfig};
-use obqac_daemon::remote::{REMOTE_KEYS, RemoteConfig};
+use obqac_daemon::prepared::{DAEMON_SECTIONS, Prepared, lever_arm};
+use obqac_daemon::recorder::RecorderConfig;
+use obqac_daemon::remote::RemoteConfig;
 use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS, Validate};
 use obqac_live::{LIVE_KEYS, LiveConfig};
 use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig};
@@ -39,27 +35,58 @@ pub struct ConfigCheckArgs {
 }
 
 /// Every section's key declarations, in [`SECTIONS`] order: what `obqac config keys` prints and
-/// what the documented example is held to.
-pub const DECLARATIONS: [&Keys; 18] = [
-    &obqac_ipc::config::IPC_KEYS,
-    &CONTROLLER_KEYS,
-    &PATH_KEYS,
-    &LIMITS_KEYS,
-    &OBQAC_KEYS,
-    &NMPC_KEYS,
-    &INMPC_KEYS,
-    &LQR_KEYS,
-    &RL_KEYS,
-    &SIM_KEYS,
-    &keys::GPS_KEYS,
-    &keys::IMU_KEYS,
-    &bridge_keys::BRIDGE_KEYS,
-    &bridge_keys::FAKE_GO1_KEYS,
-    &keys::FAKE_SENSORS_KEYS,
-    &RECORDER_KEYS,
-    &LIVE_KEYS,
-    &REMOTE_KEYS,
-];
+/// what the documented example is held to. The daemon's sections are [`DAEMON_SECTIONS`].
+pub const DECLARATIONS: [&Keys; SECTIONS.len()] = in_sections_order(
+    &DAEMON_SECTIONS,
+    &[
+        &SIM_KEYS,
+        &keys::GPS_KEYS,
+        &keys::IMU_KEYS,
+        &bridge_keys::BRIDGE_KEYS,
+        &bridge_keys::FAKE_GO1_KEYS,
+        &keys::FAKE_SENSORS_KEYS,
+        &LIVE_KEYS,
+    ],
+);
+
+/// `daemon` and `others` in [`SECTIONS`] order; does not compile unless every section is declared
+/// exactly once.
+const fn in_sections_order<const N: usize>(
+    daemon: &[&'static Keys],
+    others: &[&'static Keys],
+) -> [&'static Keys; N] {
+    assert!(daemon.len() + others.len() == N, "as many declarations as SECTIONS");
+    let mut out = [daemon[0]; N];
+    let mut i = 0;
+    while i < N {
+        let mut found = None;
+        let mut j = 0;
+        while j < N {
+            let k = if j < daemon.len() { daemon[j] } else { others[j - daemon.len()] };
+            if same(k.section, SECTIONS[i]) {
+                assert!(found.is_none(), "a section declared twice");
+                found = Some(k);
+            }
+            j += 1;
+        }
+        match found {
+            Some(k) => out[i] = k,
+            None => panic!("a section without declarations"),
+        }
+        i += 1;
+    }
+    out
+}
+
+/// `a == b`, in a constant.
+const fn same(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    let mut i = 0;
+    while i < a.len() && a.len() == b.len() && a[i] == b[i] {
+        i += 1;
+    }
+    i == a.len() && a.len() == b.len()
+}
 
 /// The declarations of section `name`.
 pub fn declarations(name: &str) -> Option<&'static Keys> {
