@@ -16,8 +16,8 @@ use anyhow::Context;
 use clap::Parser;
 use obqac_daemon::prepared::Prepared;
 use obqac_daemon::recorder::Recorder;
-use obqac_daemon::reload::Supervisor;
 use obqac_daemon::runtime::{self, Handover};
+use obqac_daemon::supervisor::Supervisor;
 use obqac_daemon::telemetry::{self, Shared};
 use obqac_ipc::ConfigFile;
 use obqac_ipc::sd_notify::SdNotify;
@@ -80,8 +80,9 @@ fn run(args: Args, prepared: Box<Prepared>) -> anyhow::Result<()> {
     let cfg = prepared.cfg.clone();
     let recorder = if cfg.recorder.enabled {
         match Recorder::create(&cfg.recorder, "obqac", prepared.generation, &prepared.toml) {
-            Ok(r) => {
+            Ok(mut r) => {
                 tracing::info!("recording to {}", r.files()[0].display());
+                r.set_reference(prepared.reference.clone());
                 Ok(Some(r))
             }
             Err(e) => {
