@@ -235,6 +235,11 @@ impl Supervisor {
             match item {
                 Telemetry::Cycle(r) => {
                     self.last_cycle_t_ns = r.t_wake_ns;
+                    // The first record of a new generation: its configuration and reference go
+                    // to the recorder first, so that its path channel draws the new path.
+                    if self.pending.as_ref().is_some_and(|h| r.generation >= h.generation) {
+                        self.ack_pending();
+                    }
                     if let Some(rec) = self.recorder.as_mut()
                         && let Err(e) = rec.cycle(&r)
                     {

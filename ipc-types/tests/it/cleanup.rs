@@ -44,8 +44,11 @@ struct Holder(Child);
 
 impl Holder {
     fn spawn(prefix: &str) -> Self {
+        // libtest names a test by its module path without the crate: `cleanup::child_...`.
+        let module = module_path!().split_once("::").map_or("", |(_, m)| m);
+        let test = format!("{module}::child_holding_services");
         let mut child = Command::new(std::env::current_exe().unwrap())
-            .args(["--exact", "child_holding_services", "--nocapture", "--test-threads=1"])
+            .args(["--exact", &test, "--nocapture", "--test-threads=1"])
             .env(CHILD_ENV, prefix)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
