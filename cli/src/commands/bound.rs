@@ -11,7 +11,7 @@ use clap::Args;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::compare::ControllerToken;
+use super::controllers::{self, ControllerToken};
 use super::output::emit;
 use super::{CliError, load_config};
 use obqac_core::analysis::bound::{self, Bound, BoundParams, BoundStatus};
@@ -92,7 +92,8 @@ pub struct ControllerXi {
 /// Runs `obqac bound`.
 pub fn run(args: &BoundArgs) -> Result<(), CliError> {
     let exp = experiment(args)?;
-    let specs = specs(&exp, &args.warm_start).map_err(|e| CliError::Usage(format!("{e:#}")))?;
+    let specs = controllers::specs(&exp, &args.warm_start, "--warm-start")
+        .map_err(|e| CliError::Usage(format!("{e:#}")))?;
     let start = match args.start {
         Some((distance, bearing, dheading)) => Start::Fixed { distance, bearing, dheading },
         None => Start::Random,
@@ -121,15 +122,6 @@ fn experiment(args: &BoundArgs) -> Result<Experiment, CliError> {
     let exp = Experiment::new(scenario, &user).map_err(CliError::usage)?;
     exp.check_size(args.trials).map_err(CliError::usage)?;
     Ok(exp)
-}
-
-/// The specs of `tokens` as `obqac compare` builds them, each built once.
-pub fn specs(exp: &Experiment, tokens: &[ControllerToken]) -> anyhow::Result<Vec<(String, ControllerSpec)>> {
-    if tokens.is_empty() {
-        anyhow::bail!("--warm-start is empty");
-    }
-    let setup = exp.run_setup();
-    tokens.iter().map(|t| Ok((t.label.clone(), t.spec(exp, &setup)?))).collect()
 }
 
 /// The bound of trial `i`, warm-started from the best of `specs` on that start.

@@ -4,6 +4,7 @@ pub mod bound;
 pub mod compare;
 pub mod config_check;
 pub mod config_keys;
+pub mod controllers;
 pub mod ctl;
 pub mod demo;
 pub mod doctor;
