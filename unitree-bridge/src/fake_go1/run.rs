@@ -8,7 +8,8 @@ use std::os::fd::AsRawFd;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use obqac_ipc::services::{GROUND_TRUTH, REMOTE_INPUT};
+use iceoryx2::node::Node;
+use obqac_ipc::services::{GROUND_TRUTH, REMOTE_INPUT, Svc};
 use obqac_ipc::{
     GroundTruth, IpcConfig, IpcError, RemoteInput, RemoteInputMode, TopicPublisher, TopicSubscriber,
     create_node, mono_ns,
@@ -71,133 +72,248 @@ pub fn run(
     stop: &Arc<AtomicBool>,
     on_bound: impl FnOnce(SocketAddr),
 ) -> Result<FakeStats, FakeError> {
-    let os = |what: &str| {
-        let what = what.to_string();
-        move |source| FakeError::Os { what, source }
-    };
-    let node = create_node(ipc, "obqac_fake_go1")?;
-    let gt_pub = TopicPublisher::new(&node, GROUND_TRUTH)?;
-    let remote_sub = TopicSubscriber::new(&node, REMOTE_INPUT)?;
-    let mut remote = RemoteInput::default();
-    let socket = UdpSocket::bind(&cfg.bind_addr).map_err(os(&format!("bind {}", cfg.bind_addr)))?;
-    socket.set_nonblocking(true).map_err(os("set_nonblocking"))?;
-    let local = socket.local_addr().map_err(os("local_addr"))?;
-    let period = (1e9 / cfg.physics_rate_hz).round() as u64;
-    let state_every = (cfg.physics_rate_hz / cfg.state_rate_hz).round().max(1.0) as u64;
-    let start = mono_ns();
-    let timer = PeriodicTimer::new(start + period, period).map_err(os("timerfd"))?;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed as u64);
-    let reply_crc = cfg.reply_crc.wire();
-    let delay_ns = (cfg.reply_delay_s * 1e9) as u64;
-    let loss_timeout_ns = (cfg.command_loss_timeout_s * 1e9) as u64;
-
-    let mut body = Body::new(cfg.initial_pose, cfg.velocity_tau_s);
-    let mut battery = Battery::new(cfg.initial_soc_pct);
-    let mut stats = FakeStats::default();
-    let mut peer: Option<SocketAddr> = None;
-    let mut peer_valid_ns = 0u64;
-    let mut last_cmd: Option<HighCmd> = None;
-    let mut last_cmd_ns = 0u64;
-    let mut tick = 0u64;
-    let mut gt_seq = 0u64;
-    let mut queue: VecDeque<(u64, SocketAddr, [u8; HIGH_STATE_LEN])> = VecDeque::with_capacity(256);
-    let mut rx_buf = [0u8; 2048];
-    let mut state = initial_state(cfg);
-
-    info!(%local, physics_hz = cfg.physics_rate_hz, on_command_loss = ?cfg.on_command_loss, "fake Go1 running");
-    on_bound(local);
-
+    let mut fake = FakeGo1::new(cfg, ipc)?;
+    log_running(cfg, fake.local);
+    on_bound(fake.local);
     while !stop.load(Ordering::Relaxed) {
-        let [timer_ready, _] = poll([timer.fd(), socket.as_raw_fd()], None);
+        fake.wake();
+    }
+    log_stopped(&fake.stats);
+    Ok(fake.stats)
+}
+
+// The log lines, one function each: the loop and its steps only say when an event happened.
+
+fn log_running(cfg: &FakeGo1Config, local: SocketAddr) {
+    info!(%local, physics_hz = cfg.physics_rate_hz, on_command_loss = ?cfg.on_command_loss, "fake Go1 running");
+}
+
+fn log_stopped(stats: &FakeStats) {
+    info!(?stats, "fake Go1 stopped");
+}
+
+fn log_client(from: SocketAddr) {
+    info!(client = %from, "client connected");
+}
+
+fn log_battery_off() {
+    warn!("client asked to switch the battery off (bms.off = 0xA5)");
+}
+
+fn log_remote(r: &RemoteInput) {
+    info!(seq = r.seq, buttons = r.buttons, sticks = ?r.sticks, mode = r.mode, "remote input");
+}
+
+/// The connected client: like the SDK's server, the first sender is latched until it sends nothing
+/// valid for [`DISCONNECT_NS`].
+#[derive(Debug, Default)]
+struct Client {
+    addr: Option<SocketAddr>,
+    valid_ns: u64,
+}
+
+impl Client {
+    /// True when `from` is the client, latching it when none is connected (then logged).
+    fn admit(&mut self, from: SocketAddr, now: u64) -> bool {
+        let connected = self.addr.is_some_and(|_| now.saturating_sub(self.valid_ns) < DISCONNECT_NS);
+        if !connected && self.addr != Some(from) {
+            log_client(from);
+            self.addr = Some(from);
+            self.valid_ns = now;
+        }
+        self.addr == Some(from)
+    }
+}
+
+/// A reply waiting for its delay: (due time, client, bytes).
+type Queued = (u64, SocketAddr, [u8; HIGH_STATE_LEN]);
+
+/// The fake robot between wake-ups.
+struct FakeGo1<'a> {
+    cfg: &'a FakeGo1Config,
+    // Ports before the node: fields drop in declaration order.
+    gt_pub: TopicPublisher<GroundTruth>,
+    remote_sub: TopicSubscriber<RemoteInput>,
+    _node: Node<Svc>,
+    socket: UdpSocket,
+    local: SocketAddr,
+    timer: PeriodicTimer,
+    period: u64,
+    state_every: u64,
+    rng: rand_chacha::ChaCha8Rng,
+    body: Body,
+    battery: Battery,
+    stats: FakeStats,
+    client: Client,
+    last_cmd: Option<HighCmd>,
+    last_cmd_ns: u64,
+    tick: u64,
+    gt_seq: u64,
+    remote: RemoteInput,
+    queue: VecDeque<Queued>,
+    rx_buf: [u8; 2048],
+    state: HighState,
+}
+
+impl<'a> FakeGo1<'a> {
+    /// Sets up iceoryx2, the socket and the timer; the first physics step is one period away.
+    fn new(cfg: &'a FakeGo1Config, ipc: &IpcConfig) -> Result<Self, FakeError> {
+        let os = |what: &str| {
+            let what = what.to_string();
+            move |source| FakeError::Os { what, source }
+        };
+        let node = create_node(ipc, "obqac_fake_go1")?;
+        let gt_pub = TopicPublisher::new(&node, GROUND_TRUTH)?;
+        let remote_sub = TopicSubscriber::new(&node, REMOTE_INPUT)?;
+        let socket = UdpSocket::bind(&cfg.bind_addr).map_err(os(&format!("bind {}", cfg.bind_addr)))?;
+        socket.set_nonblocking(true).map_err(os("set_nonblocking"))?;
+        let local = socket.local_addr().map_err(os("local_addr"))?;
+        let period = (1e9 / cfg.physics_rate_hz).round() as u64;
+        let timer = PeriodicTimer::new(mono_ns() + period, period).map_err(os("timerfd"))?;
+        Ok(Self {
+            cfg,
+            gt_pub,
+            remote_sub,
+            _node: node,
+            socket,
+            local,
+            timer,
+            period,
+            state_every: (cfg.physics_rate_hz / cfg.state_rate_hz).round().max(1.0) as u64,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed as u64),
+            body: Body::new(cfg.initial_pose, cfg.velocity_tau_s),
+            battery: Battery::new(cfg.initial_soc_pct),
+            stats: FakeStats::default(),
+            client: Client::default(),
+            last_cmd: None,
+            last_cmd_ns: 0,
+            tick: 0,
+            gt_seq: 0,
+            remote: RemoteInput::default(),
+            queue: VecDeque::with_capacity(256),
+            rx_buf: [0u8; 2048],
+            state: initial_state(cfg),
+        })
+    }
+
+    /// One wake-up: commands first, then the physics steps due, then the replies due.
+    fn wake(&mut self) {
+        let [timer_ready, _] = poll([self.timer.fd(), self.socket.as_raw_fd()], None);
         let now = mono_ns();
-        loop {
-            let (len, from) = match socket.recv_from(&mut rx_buf) {
-                Ok(x) => x,
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
-                Err(_) => break,
-            };
-            let connected = peer.is_some_and(|_| now.saturating_sub(peer_valid_ns) < DISCONNECT_NS);
-            if !connected && peer != Some(from) {
-                info!(client = %from, "client connected");
-                peer = Some(from);
-                peer_valid_ns = now;
-            }
-            if peer != Some(from) {
-                stats.ignored += 1;
-                continue;
-            }
-            if cfg.loss_rate > 0.0 && rng.r#gen::<f64>() < cfg.loss_rate {
-                stats.lost += 1;
-                continue;
-            }
-            match HighCmd::decode(&rx_buf[..len.min(rx_buf.len())]) {
-                Ok(d) if sdk_accepts(d.packet.header.level_flag, d.crc, cfg.developer) => {
-                    if d.packet.bms.off == 0xA5 {
-                        warn!("client asked to switch the battery off (bms.off = 0xA5)");
-                    }
-                    last_cmd = Some(d.packet);
-                    last_cmd_ns = now;
-                    peer_valid_ns = now;
-                    stats.accepted += 1;
-                }
-                Ok(_) => stats.rule_rejected += 1,
-                Err(_) => stats.malformed += 1,
-            }
-        }
-
-        let steps = if timer_ready { timer.take_expirations() } else { 0 };
+        self.drain_commands(now);
+        let steps = if timer_ready { self.timer.take_expirations() } else { 0 };
         if steps > 0 {
-            let dt = (steps * period) as f64 * 1e-9;
-            let lost = last_cmd.is_some() && now.saturating_sub(last_cmd_ns) > loss_timeout_ns;
-            let effective = match (lost, cfg.on_command_loss) {
-                (true, CommandLoss::Stop) => None,
-                _ => last_cmd.as_ref(),
-            };
-            let (target, mode) = target_from_cmd(effective, cfg.default_body_height_m);
-            body.step(&target, dt);
-            battery.step(dt, body.u[1].hypot(body.u[2]), body.u[0]);
-            gt_seq += 1;
-            let gt = GroundTruth { t_ns: now, seq: gt_seq, q: body.q, u_true: body.u, mode, _pad: [0; 7] };
-            let _ = gt_pub.publish(gt);
-
-            let before = tick;
-            tick += steps;
-            if let Some(to) = peer.filter(|_| tick / state_every != before / state_every) {
-                if let Ok(Some(r)) = remote_sub.latest() {
-                    if r.seq != remote.seq {
-                        info!(seq = r.seq, buttons = r.buttons, sticks = ?r.sticks, mode = r.mode, "remote input");
-                    }
-                    remote = r;
-                }
-                fill_state(&mut state, &body, &battery, mode, effective);
-                state.wireless_remote = remote_block(&remote, &mut rng);
-                let mut bytes = state.encode(reply_crc);
-                if cfg.corrupt_crc_rate > 0.0 && rng.r#gen::<f64>() < cfg.corrupt_crc_rate {
-                    // A value no real state has, written after the CRC: a receiver that skipped the
-                    // check would publish a 99 m body height.
-                    bytes[field::BODY_HEIGHT].copy_from_slice(&99.0f32.to_le_bytes());
-                    stats.corrupted += 1;
-                }
-                if cfg.loss_rate > 0.0 && rng.r#gen::<f64>() < cfg.loss_rate {
-                    stats.lost += 1;
-                } else {
-                    if queue.len() >= MAX_QUEUED {
-                        queue.pop_front();
-                    }
-                    queue.push_back((now + delay_ns, to, bytes));
-                }
-            }
+            self.step(now, steps);
         }
-        while queue.front().is_some_and(|(due, _, _)| *due <= now) {
-            if let Some((_, to, bytes)) = queue.pop_front()
-                && socket.send_to(&bytes, to).is_ok()
+        self.send_due(now);
+    }
+
+    /// Every datagram waiting on the socket.
+    fn drain_commands(&mut self, now: u64) {
+        while let Ok((len, from)) = self.socket.recv_from(&mut self.rx_buf) {
+            self.on_datagram(now, from, len);
+        }
+    }
+
+    /// One datagram: from the client, not lost, and a HighCmd the SDK accepts, it becomes the
+    /// command.
+    fn on_datagram(&mut self, now: u64, from: SocketAddr, len: usize) {
+        if !self.client.admit(from, now) {
+            self.stats.ignored += 1;
+            return;
+        }
+        if self.lose() {
+            self.stats.lost += 1;
+            return;
+        }
+        match HighCmd::decode(&self.rx_buf[..len.min(self.rx_buf.len())]) {
+            Ok(d) if sdk_accepts(d.packet.header.level_flag, d.crc, self.cfg.developer) => {
+                if d.packet.bms.off == 0xA5 {
+                    log_battery_off();
+                }
+                self.last_cmd = Some(d.packet);
+                self.last_cmd_ns = now;
+                self.client.valid_ns = now;
+                self.stats.accepted += 1;
+            }
+            Ok(_) => self.stats.rule_rejected += 1,
+            Err(_) => self.stats.malformed += 1,
+        }
+    }
+
+    /// True when the loss injection drops this datagram.
+    fn lose(&mut self) -> bool {
+        self.cfg.loss_rate > 0.0 && self.rng.r#gen::<f64>() < self.cfg.loss_rate
+    }
+
+    /// The command the body follows: none once commands stopped and `on_command_loss = "stop"`.
+    fn effective_command(&self, now: u64) -> Option<HighCmd> {
+        let timeout_ns = (self.cfg.command_loss_timeout_s * 1e9) as u64;
+        let lost = self.last_cmd.is_some() && now.saturating_sub(self.last_cmd_ns) > timeout_ns;
+        match (lost, self.cfg.on_command_loss) {
+            (true, CommandLoss::Stop) => None,
+            _ => self.last_cmd,
+        }
+    }
+
+    /// `steps` physics periods at once, GroundTruth, and a reply when one falls due.
+    fn step(&mut self, now: u64, steps: u64) {
+        let dt = (steps * self.period) as f64 * 1e-9;
+        let effective = self.effective_command(now);
+        let (target, mode) = target_from_cmd(effective.as_ref(), self.cfg.default_body_height_m);
+        self.body.step(&target, dt);
+        self.battery.step(dt, self.body.u[1].hypot(self.body.u[2]), self.body.u[0]);
+        self.gt_seq += 1;
+        let b = &self.body;
+        let gt = GroundTruth { t_ns: now, seq: self.gt_seq, q: b.q, u_true: b.u, mode, _pad: [0; 7] };
+        let _ = self.gt_pub.publish(gt);
+
+        let before = self.tick;
+        self.tick += steps;
+        let every = self.state_every;
+        if let Some(to) = self.client.addr.filter(|_| self.tick / every != before / every) {
+            self.reply(now, to, mode, effective.as_ref());
+        }
+    }
+
+    /// Queues a HighState for `to` (after the newest remote input), corrupted or lost on request.
+    fn reply(&mut self, now: u64, to: SocketAddr, mode: u8, cmd: Option<&HighCmd>) {
+        if let Ok(Some(r)) = self.remote_sub.latest() {
+            if r.seq != self.remote.seq {
+                log_remote(&r);
+            }
+            self.remote = r;
+        }
+        fill_state(&mut self.state, &self.body, &self.battery, mode, cmd);
+        self.state.wireless_remote = remote_block(&self.remote, &mut self.rng);
+        let mut bytes = self.state.encode(self.cfg.reply_crc.wire());
+        if self.cfg.corrupt_crc_rate > 0.0 && self.rng.r#gen::<f64>() < self.cfg.corrupt_crc_rate {
+            // A value no real state has, written after the CRC: a receiver that skipped the
+            // check would publish a 99 m body height.
+            bytes[field::BODY_HEIGHT].copy_from_slice(&99.0f32.to_le_bytes());
+            self.stats.corrupted += 1;
+        }
+        if self.lose() {
+            self.stats.lost += 1;
+            return;
+        }
+        if self.queue.len() >= MAX_QUEUED {
+            self.queue.pop_front();
+        }
+        let delay_ns = (self.cfg.reply_delay_s * 1e9) as u64;
+        self.queue.push_back((now + delay_ns, to, bytes));
+    }
+
+    /// Sends every queued reply whose delay has passed.
+    fn send_due(&mut self, now: u64) {
+        while self.queue.front().is_some_and(|(due, _, _)| *due <= now) {
+            if let Some((_, to, bytes)) = self.queue.pop_front()
+                && self.socket.send_to(&bytes, to).is_ok()
             {
-                stats.sent += 1;
+                self.stats.sent += 1;
             }
         }
     }
-    info!(?stats, "fake Go1 stopped");
-    Ok(stats)
 }
 
 /// The `wirelessRemote` bytes of the simulated remote's newest input.
