@@ -10,18 +10,8 @@ fn stream() -> Vec<u8> {
     let datum = Datum { lat_deg: 47.3, lon_deg: 8.5, height_m: 400.0 };
     let mut bytes = Vec::new();
     for i in 0..2000 {
-        let e = Epoch {
-            date: 20260314,
-            utc_s: 43200.0 + 0.1 * i as f64,
-            lla: datum.to_geodetic([0.01 * i as f64, 0.02 * i as f64, 0.3]),
-            quality: 4,
-            sats: 20,
-            hdop: 0.6,
-            geoid_sep_m: 48.0,
-            correction: (0.8, 12),
-            sog_cog: (0.5, 30.0),
-            sigma_enu: [0.01, 0.01, 0.02],
-        };
+        let lla = datum.to_geodetic([0.01 * i as f64, 0.02 * i as f64, 0.3]);
+        let e = Epoch { sog_cog: (0.5, 30.0), ..Epoch::rtk_fixed_at(i, lla) };
         output::gga(&e, &mut bytes);
         output::gst(&e, &mut bytes);
         output::rmc(&e, &mut bytes);

@@ -80,18 +80,9 @@ pub struct TuneArgs {
 /// One evaluated candidate.
 #[derive(Debug, Clone, Serialize)]
 pub struct Candidate {
-    /// Linear position gain, 1/s.
-    pub brake_gain_pos: f64,
-    /// Linear heading gain, 1/s.
-    pub brake_gain_heading: f64,
-    /// Fraction of the acceleration limits.
-    pub brake_accel_fraction: f64,
-    /// Intercept scan length, steps.
-    pub intercept_steps: usize,
-    /// Fraction of the velocity limits.
-    pub intercept_speed_fraction: f64,
-    /// Position error of the hand-over from the authors' correction, m.
-    pub brake_near_m: f64,
+    /// The searched parameters, under their `[obqac]` key names.
+    #[serde(flatten)]
+    pub params: BrakingParams,
     /// Mean Xi.
     #[serde(rename = "Xi")]
     pub xi: f64,
@@ -178,18 +169,6 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
     emit(&text).map_err(|e| CliError::Runtime(e.into()))
 }
 
-/// The searched parameters as a vector, and back.
-fn params_of(c: &Candidate) -> BrakingParams {
-    BrakingParams {
-        gain_pos: c.brake_gain_pos,
-        gain_heading: c.brake_gain_heading,
-        accel_fraction: c.brake_accel_fraction,
-        intercept_steps: c.intercept_steps,
-        intercept_speed_fraction: c.intercept_speed_fraction,
-        near_m: c.brake_near_m,
-    }
-}
-
 /// The `i`-th parameter moved one step up (`up`) or down with factor `f`, inside its declared
 /// range (`None` when the move leaves it unchanged).
 fn moved(p: &BrakingParams, i: usize, f: f64, up: bool) -> Option<BrakingParams> {
@@ -220,8 +199,8 @@ fn search(exp: &Experiment, gains: &ObqacGains, args: &TuneArgs) -> (Vec<Candida
         let mut improved = false;
         for i in 0..6 {
             for up in [true, false] {
-                let Some(p) = moved(&params_of(&all[best]), i, f, up) else { continue };
-                if all.iter().any(|c| params_of(c) == p) {
+                let Some(p) = moved(&all[best].params, i, f, up) else { continue };
+                if all.iter().any(|c| c.params == p) {
                     // Moving back to a point already run (down after up): same starts, same result.
                     continue;
                 }
@@ -269,12 +248,7 @@ fn evaluate(exp: &Experiment, gains: &ObqacGains, p: &BrakingParams, args: &Tune
         }
     };
     Candidate {
-        brake_gain_pos: p.gain_pos,
-        brake_gain_heading: p.gain_heading,
-        brake_accel_fraction: p.accel_fraction,
-        intercept_steps: p.intercept_steps,
-        intercept_speed_fraction: p.intercept_speed_fraction,
-        brake_near_m: p.near_m,
+        params: *p,
         xi,
         pi,
         reach_median,
@@ -286,7 +260,7 @@ fn evaluate(exp: &Experiment, gains: &ObqacGains, p: &BrakingParams, args: &Tune
 
 /// The TOML snippet and the trade-off table.
 fn report(exp: &Experiment, args: &TuneArgs, all: &[Candidate], best: usize) -> String {
-    let b = &all[best];
+    let b = &all[best].params;
     let mut out = format!(
         "scenario {}, objective {:?}, {} trials per candidate, seed {}, {} candidates\n\n",
         exp.scenario,
@@ -296,12 +270,12 @@ fn report(exp: &Experiment, args: &TuneArgs, all: &[Candidate], best: usize) -> 
         all.len()
     );
     out += "# best parameters found (obqac tune); paste into the configuration file\n[obqac]\nlaw = \"braking\"\n";
-    out += &format!("brake_gain_pos = {}\n", short(b.brake_gain_pos));
-    out += &format!("brake_gain_heading = {}\n", short(b.brake_gain_heading));
-    out += &format!("brake_accel_fraction = {}\n", short(b.brake_accel_fraction));
+    out += &format!("brake_gain_pos = {}\n", short(b.gain_pos));
+    out += &format!("brake_gain_heading = {}\n", short(b.gain_heading));
+    out += &format!("brake_accel_fraction = {}\n", short(b.accel_fraction));
     out += &format!("intercept_steps = {}\n", b.intercept_steps);
     out += &format!("intercept_speed_fraction = {}\n", short(b.intercept_speed_fraction));
-    out += &format!("brake_near_m = {}\n\n", short(b.brake_near_m));
+    out += &format!("brake_near_m = {}\n\n", short(b.near_m));
     out += "trade-off found (the Pareto front of mean Xi, mean Pi and median reach step over the candidates; * best, = start):\n";
     out += &format!(
         "{:<3} {:>10} {:>10} {:>8} {:>8} {:>9} {:>6} {:>6} {:>6} {:>5} {:>6} {:>6}\n",
@@ -323,12 +297,12 @@ fn report(exp: &Experiment, args: &TuneArgs, all: &[Candidate], best: usize) -> 
             c.reach_median,
             format!("{}/{}", c.reached, args.trials),
             c.violations,
-            short(c.brake_gain_pos),
-            short(c.brake_gain_heading),
-            short(c.brake_accel_fraction),
-            c.intercept_steps,
-            short(c.intercept_speed_fraction),
-            short(c.brake_near_m)
+            short(c.params.gain_pos),
+            short(c.params.gain_heading),
+            short(c.params.accel_fraction),
+            c.params.intercept_steps,
+            short(c.params.intercept_speed_fraction),
+            short(c.params.near_m)
         );
     }
     out

@@ -33,14 +33,18 @@ use crate::model::{Control, State, THETA, world_to_body, wrap_angle};
 
 use super::Limits;
 
-/// Parameters of the braking-aware correction.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Parameters of the braking-aware correction. Serialized under their `[obqac]` key names, as
+/// `obqac tune --json` prints them.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct BrakingParams {
     /// Linear gain of the position correction near the path, 1/s.
+    #[serde(rename = "brake_gain_pos")]
     pub gain_pos: f64,
     /// Linear gain of the heading correction near the path, 1/s.
+    #[serde(rename = "brake_gain_heading")]
     pub gain_heading: f64,
     /// Fraction of the acceleration limits the braking curves assume, (0, 1].
+    #[serde(rename = "brake_accel_fraction")]
     pub accel_fraction: f64,
     /// Preview points scanned for the intercept (0 or 1: always track `P_k`).
     pub intercept_steps: usize,
@@ -48,6 +52,7 @@ pub struct BrakingParams {
     pub intercept_speed_fraction: f64,
     /// Position error (m) within which the braking correction applies in full; beyond twice
     /// it the authors' correction does, blended linearly between.
+    #[serde(rename = "brake_near_m")]
     pub near_m: f64,
 }
 

@@ -70,6 +70,25 @@ pub struct Epoch {
     pub sigma_enu: [f64; 3],
 }
 
+impl Epoch {
+    /// Epoch `i` of a 10 Hz RTK-fixed receiver at rest from noon UTC, 2026-03-14, at `lla`: the
+    /// recording that tests and benchmarks decode, written once.
+    pub fn rtk_fixed_at(i: usize, lla: (f64, f64, f64)) -> Self {
+        Self {
+            date: 20260314,
+            utc_s: 43200.0 + 0.1 * i as f64,
+            lla,
+            quality: 4,
+            sats: 20,
+            hdop: 0.6,
+            geoid_sep_m: 48.0,
+            correction: (0.8, 12),
+            sog_cog: (0.0, 0.0),
+            sigma_enu: [0.01, 0.01, 0.02],
+        }
+    }
+}
+
 /// Appends the GGA of an epoch.
 pub fn gga(e: &Epoch, out: &mut Vec<u8>) {
     let (lat, lon, h) = e.lla;
@@ -226,16 +245,14 @@ mod tests {
         let datum = Datum { lat_deg: 47.3, lon_deg: 8.5, height_m: 400.0 };
         let (lat, lon, h) = datum.to_geodetic([12.345, -6.789, 0.5]);
         let e = Epoch {
-            date: 20260314,
             utc_s: 86399.95,
-            lla: (lat, lon, h),
-            quality: 4,
             sats: 18,
             hdop: 0.7,
             geoid_sep_m: 48.3,
             correction: (1.0, 7),
             sog_cog: (0.5, 90.0),
             sigma_enu: [0.01, 0.02, 0.03],
+            ..Epoch::rtk_fixed_at(0, (lat, lon, h))
         };
         let mut bytes = vec![];
         rmc(&e, &mut bytes);

@@ -28,18 +28,7 @@ fn gps_recording(path: &Path, epochs: usize) {
     let datum = Datum { lat_deg: 47.3, lon_deg: 8.5, height_m: 400.0 };
     let mut bytes = vec![];
     for i in 0..epochs {
-        let e = Epoch {
-            date: 20260314,
-            utc_s: 43200.0 + 0.1 * i as f64,
-            lla: datum.to_geodetic([0.01 * i as f64, 0.0, 0.0]),
-            quality: 4,
-            sats: 20,
-            hdop: 0.6,
-            geoid_sep_m: 48.0,
-            correction: (0.8, 12),
-            sog_cog: (0.0, 0.0),
-            sigma_enu: [0.01, 0.01, 0.02],
-        };
+        let e = Epoch::rtk_fixed_at(i, datum.to_geodetic([0.01 * i as f64, 0.0, 0.0]));
         output::rmc(&e, &mut bytes);
         output::gga(&e, &mut bytes);
     }

@@ -76,18 +76,7 @@ fn recorded_gps(path: &Path, epochs: usize, garbage: bool) -> Datum {
     let mut bytes = vec![];
     for i in 0..epochs {
         let lla = datum.to_geodetic([i as f64, 2.0 * i as f64, 0.25]);
-        let e = Epoch {
-            date: 20260314,
-            utc_s: 43200.0 + 0.1 * i as f64,
-            lla,
-            quality: 4,
-            sats: 20,
-            hdop: 0.6,
-            geoid_sep_m: 48.0,
-            correction: (0.8, 12),
-            sog_cog: (0.0, 0.0),
-            sigma_enu: [0.01, 0.01, 0.02],
-        };
+        let e = Epoch::rtk_fixed_at(i, lla);
         output::rmc(&e, &mut bytes);
         if garbage {
             bytes.extend_from_slice(b"\x00\xff$GPGGA,12\xfa$$GNGSA*00\r\n$GNGGA,1*77\r\n");

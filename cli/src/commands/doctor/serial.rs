@@ -148,14 +148,13 @@ fn gps_stream(cfg: &GpsConfig, timeout: Duration) -> Vec<Check> {
             seen.join(", ")
         ),
     )];
-    let rank = obqac_ipc::gnss_quality_rank;
     out.push(match quality {
         None => Check::fail(
             "gnss fix",
             "no GGA sentence seen",
             "enable GGA output on the receiver (the driver needs it)",
         ),
-        Some(q) if rank(q) >= rank(cfg.min_quality) => {
+        Some(q) if obqac_core::gnss::passes(q, cfg.min_quality) => {
             Check::ok("gnss fix", format!("GGA quality {q}, meets gps.min_quality = {}", cfg.min_quality))
         }
         Some(q) => Check::warn(
