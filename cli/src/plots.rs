@@ -10,8 +10,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use plotters::chart::MeshStyle;
 use plotters::coord::Shift;
-use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+use plotters::coord::ranged1d::{BoldPoints, Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
@@ -103,6 +104,92 @@ fn save(dir: &Path, name: &str, fig: &impl Figure) -> Result<Vec<PathBuf>, PlotE
     Ok(vec![png, svg])
 }
 
+/// Tick labels a side when a figure does not choose (plotters' own default).
+const DEFAULT_LABELS: usize = 11;
+/// Decimals tried at most before giving up on distinct labels.
+const MAX_DIGITS: usize = 9;
+
+/// How an axis writes its values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Notation {
+    /// Plain decimals; scientific below 0.01 or from 1e5, where decimals get long.
+    Auto,
+    /// Scientific: log axes span decades.
+    Scientific,
+    /// Nanoseconds in s, ms, µs or ns.
+    Duration,
+}
+
+impl Notation {
+    /// `v` with `digits` decimals (of the mantissa when scientific, of the unit for durations).
+    fn write(self, v: f64, digits: usize, scientific: bool) -> String {
+        match self {
+            Notation::Duration => duration_label(v, digits),
+            _ if scientific && v == 0.0 => "0".to_string(),
+            _ if scientific => format!("{v:.digits$e}"),
+            _ => format!("{v:.digits$}"),
+        }
+    }
+}
+
+/// The labels of one axis: `n` ticks, written with the fewest digits that tell every tick from
+/// its neighbours (a fixed count of decimals repeats one label over a small range).
+struct Ticks {
+    n: usize,
+    label: Box<dyn Fn(&f64) -> String>,
+}
+
+impl Ticks {
+    /// The labels of `axis` with `n` ticks, the values plotters will label.
+    fn new<R: Ranged<ValueType = f64>>(axis: &R, n: usize, notation: Notation) -> Self {
+        let values = axis.key_points(BoldPoints(n));
+        // Ticks a rounding error away from zero are zero.
+        let gap = values.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
+        let snap = move |v: f64| if v.abs() <= 1e-9 * gap { 0.0 } else { v };
+        let top = values.iter().map(|v| snap(*v).abs()).fold(0.0, f64::max);
+        let scientific = match notation {
+            Notation::Scientific => true,
+            Notation::Auto => top > 0.0 && !(1e-2..1e5).contains(&top),
+            Notation::Duration => false,
+        };
+        let write = move |v: f64, digits: usize| notation.write(snap(v), digits, scientific);
+        // Durations keep one decimal at least ("1.5 µs").
+        let first = if notation == Notation::Duration { 1 } else { 0 };
+        let digits = (first..=MAX_DIGITS)
+            .find(|&d| {
+                let mut seen = std::collections::BTreeSet::new();
+                values.iter().all(|v| seen.insert(write(*v, d)))
+            })
+            .unwrap_or(MAX_DIGITS);
+        Self { n, label: Box::new(move |v| write(*v, digits)) }
+    }
+
+    /// Both axes of `chart`, each given as `(label count, notation)`.
+    fn of<DB: DrawingBackend, X, Y>(
+        chart: &ChartContext<'_, DB, Cartesian2d<X, Y>>,
+        x: (usize, Notation),
+        y: (usize, Notation),
+    ) -> (Self, Self)
+    where
+        X: Ranged<ValueType = f64>,
+        Y: Ranged<ValueType = f64>,
+    {
+        let spec = chart.as_coord_spec();
+        (Self::new(spec.x_spec(), x.0, x.1), Self::new(spec.y_spec(), y.0, y.1))
+    }
+}
+
+/// Labels both axes of `mesh` with `x` and `y`.
+fn label_axes<'b, DB: DrawingBackend, X, Y>(
+    mesh: &mut MeshStyle<'_, 'b, X, Y, DB>,
+    (x, y): &'b (Ticks, Ticks),
+) where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    mesh.x_labels(x.n).x_label_formatter(&*x.label).y_labels(y.n).y_label_formatter(&*y.label);
+}
+
 /// One line of a line panel.
 struct Line {
     label: String,
@@ -163,20 +250,16 @@ impl Panel {
     where
         Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
     {
-        let whole = |v: &f64| format!("{v:.0}");
-        let sci = |v: &f64| format!("{v:.0e}");
+        let y = if self.log_y { (6, Notation::Scientific) } else { (DEFAULT_LABELS, Notation::Auto) };
+        let ticks = Ticks::of(&chart, (7, Notation::Auto), y);
         let mut mesh = chart.configure_mesh();
+        label_axes(&mut mesh, &ticks);
         mesh.x_desc(self.x_desc.as_str())
             .y_desc(self.y_desc.as_str())
-            .x_labels(7)
-            .x_label_formatter(&whole)
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 14))
-            .light_line_style(RGBColor(240, 240, 240));
-        if self.log_y {
-            mesh.y_labels(6).y_label_formatter(&sci);
-        }
-        mesh.draw()?;
+            .light_line_style(RGBColor(240, 240, 240))
+            .draw()?;
         if let Some(l) = self.limit {
             let dashed = |y: f64| DashedLineSeries::new([(x0, y), (x1, y)], 8, 5, LIMIT.stroke_width(2));
             chart.draw_series(dashed(-l))?;
@@ -326,9 +409,10 @@ impl Figure for XyFigure<'_> {
             .x_label_area_size(50)
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc("x east (m)")
+        let ticks = Ticks::of(&chart, (DEFAULT_LABELS, Notation::Auto), (DEFAULT_LABELS, Notation::Auto));
+        let mut mesh = chart.configure_mesh();
+        label_axes(&mut mesh, &ticks);
+        mesh.x_desc("x east (m)")
             .y_desc("y north (m)")
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 16))
@@ -443,7 +527,6 @@ struct Histogram {
     title: String,
     x_desc: String,
     values: Vec<f64>,
-    integer_x: bool,
     note: Option<String>,
 }
 
@@ -464,16 +547,13 @@ impl Histogram {
             .x_label_area_size(40)
             .y_label_area_size(50)
             .build_cartesian_2d(lo - 0.5 * width..hi + 0.5 * width, 0.0..top)?;
-        let whole = |v: &f64| format!("{v:.0}");
+        let y = ((top as usize).clamp(2, 10), Notation::Auto);
+        let ticks = Ticks::of(&chart, (DEFAULT_LABELS, Notation::Auto), y);
         let mut mesh = chart.configure_mesh();
+        label_axes(&mut mesh, &ticks);
         mesh.x_desc(self.x_desc.as_str())
             .y_desc("trials")
-            .y_labels((top as usize).clamp(2, 10))
-            .y_label_formatter(&whole);
-        if self.integer_x {
-            mesh.x_label_formatter(&whole);
-        }
-        mesh.label_style((FONT, 13))
+            .label_style((FONT, 13))
             .axis_desc_style((FONT, 14))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
@@ -526,21 +606,18 @@ pub fn plot_trials(dir: &Path, trials: &[RunResult]) -> Result<Vec<PathBuf>, Plo
                 title: "deviation Ξ (eq. 22)".into(),
                 x_desc: "Ξ".into(),
                 values: trials.iter().map(|t| t.metrics.xi).collect(),
-                integer_x: false,
                 note: None,
             },
             Histogram {
                 title: "control effort Π (eq. 22)".into(),
                 x_desc: "Π".into(),
                 values: trials.iter().map(|t| t.metrics.pi).collect(),
-                integer_x: false,
                 note: None,
             },
             Histogram {
                 title: "reach step".into(),
                 x_desc: "step".into(),
                 values: reach,
-                integer_x: true,
                 note: (never > 0).then(|| format!("never reached: {never}")),
             },
         ],
@@ -568,10 +645,10 @@ impl Figure for Pareto<'_> {
             .x_label_area_size(50)
             .y_label_area_size(80)
             .build_cartesian_2d((x0..x1).log_scale(), y0.max(0.0)..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc("median compute time per step (log scale)")
-            .x_label_formatter(&|ns: &f64| duration_label(*ns))
+        let ticks = Ticks::of(&chart, (DEFAULT_LABELS, Notation::Duration), (DEFAULT_LABELS, Notation::Auto));
+        let mut mesh = chart.configure_mesh();
+        label_axes(&mut mesh, &ticks);
+        mesh.x_desc("median compute time per step (log scale)")
             .y_desc("mean Ξ")
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 16))
@@ -587,16 +664,20 @@ impl Figure for Pareto<'_> {
     }
 }
 
-/// `1500` ns as "1.5 µs", and so on.
-fn duration_label(ns: f64) -> String {
+/// `1500` ns as "1.5 µs" (one decimal), and so on; decimals that are all zero are dropped.
+fn duration_label(ns: f64, digits: usize) -> String {
     let (v, unit) = match ns {
         n if n >= 1e9 => (n / 1e9, "s"),
         n if n >= 1e6 => (n / 1e6, "ms"),
         n if n >= 1e3 => (n / 1e3, "µs"),
         n => (n, "ns"),
     };
-    let v = format!("{v:.1}");
-    format!("{} {unit}", v.trim_end_matches(".0"))
+    let v = format!("{v:.digits$}");
+    let v = match v.split_once('.') {
+        Some((whole, decimals)) if decimals.bytes().all(|c| c == b'0') => whole.to_string(),
+        _ => v,
+    };
+    format!("{v} {unit}")
 }
 
 /// Comparison figures: `compare_metrics` (psi/Pi/Xi over k, a line per controller),
@@ -746,9 +827,10 @@ impl Figure for Tradeoff<'_> {
             .x_label_area_size(50)
             .y_label_area_size(90)
             .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc("median reach step")
+        let ticks = Ticks::of(&chart, (DEFAULT_LABELS, Notation::Auto), (DEFAULT_LABELS, Notation::Auto));
+        let mut mesh = chart.configure_mesh();
+        label_axes(&mut mesh, &ticks);
+        mesh.x_desc("median reach step")
             .y_desc("mean Ξ")
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 16))
