@@ -56,21 +56,26 @@ fn cycle_computing(
     .command
 }
 
+/// Three healthy cycles from `t0`, the operator's start, then 20 cycles tracking on time; returns
+/// the next cycle's index.
+fn tracking_on_time(e: &mut Engine, t0: u64) -> u64 {
+    for i in 0..3 {
+        cycle(e, t0 + i * TS_NS, 50_000, None);
+    }
+    cycle(e, t0 + 3 * TS_NS, 50_000, Some(CtlCommand::Start));
+    let mut k = 4;
+    for _ in 0..20 {
+        assert_eq!(cycle(e, t0 + k * TS_NS, 50_000, None).hold, 0, "tracking on time");
+        k += 1;
+    }
+    k
+}
+
 #[test]
 fn a_late_wake_up_publishes_hold_in_that_cycle_and_a_burst_latches_a_fault() {
     let mut e = engine();
     let t0 = 1_000_000_000;
-    for i in 0..3 {
-        cycle(&mut e, t0 + i * TS_NS, 50_000, None);
-    }
-    cycle(&mut e, t0 + 3 * TS_NS, 50_000, Some(CtlCommand::Start));
-    let mut k = 4;
-    // walking on time
-    for _ in 0..20 {
-        let c = cycle(&mut e, t0 + k * TS_NS, 50_000, None);
-        k += 1;
-        assert_eq!(c.hold, 0);
-    }
+    let mut k = tracking_on_time(&mut e, t0);
     // one wake-up 11 ms late: hold in that cycle, tracking goes on afterwards
     let late = cycle(&mut e, t0 + k * TS_NS, 11_000_000, None);
     k += 1;
@@ -98,15 +103,7 @@ fn a_step_over_the_compute_budget_publishes_hold_in_that_cycle_and_a_burst_latch
     let mut e = engine();
     let budget = e.prepared().budget_ns();
     let t0 = 1_000_000_000;
-    for i in 0..3 {
-        cycle(&mut e, t0 + i * TS_NS, 50_000, None);
-    }
-    cycle(&mut e, t0 + 3 * TS_NS, 50_000, Some(CtlCommand::Start));
-    let mut k = 4;
-    for _ in 0..20 {
-        assert_eq!(cycle(&mut e, t0 + k * TS_NS, 50_000, None).hold, 0, "tracking on time");
-        k += 1;
-    }
+    let mut k = tracking_on_time(&mut e, t0);
     // a step just within the budget moves the robot
     let within = cycle_computing(&mut e, t0 + k * TS_NS, 50_000, None, budget);
     k += 1;
