@@ -122,7 +122,7 @@ fn every_panel_is_a_foxglove_panel_and_placed_once() {
     assert_eq!(unique.len(), placed.len(), "a panel placed twice: {placed:?}");
     let configured: BTreeSet<&String> = configs.keys().collect();
     assert_eq!(unique, configured, "the layout tree and configById name different panels");
-    // The panels the issue asks for: a 3D panel, a map, plots of the errors, the command, the
+    // The panels the operator needs: a 3D panel, a map, plots of the errors, the command, the
     // power and the remote's events.
     for want in ["3D!", "map!", "Plot!", "StateTransitions!"] {
         assert!(configs.keys().any(|k| k.starts_with(want)), "no {want} panel");

@@ -53,7 +53,7 @@
 //! Two prefixes can only be confused when one is the other followed by digits only
 //! (`t_bridge_moves_4242` and `t_bridge_moves_42423`, two runs of one test binary at the same time);
 //! prefixes that all end in a non-digit never are. In the tests of this repository (measured with
-//! `…_1` and `…_12` in `ipc-types/tests/cleanup.rs`) every such file was resolved by the node and port
+//! `…_1` and `…_12` in `ipc-types/tests/it/cleanup.rs`) every such file was resolved by the node and port
 //! ids; none stayed ambiguous.
 
 #[cfg(feature = "test-support")]

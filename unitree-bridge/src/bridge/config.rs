@@ -237,7 +237,7 @@ mod tests {
     }
 
     #[test]
-    fn defaults_are_valid_and_match_the_issue() {
+    fn defaults_are_valid_and_match_the_go1_protocol() {
         let c = parse("").unwrap();
         assert_eq!(c, BridgeConfig::default());
         assert_eq!(c.robot_addr, "192.168.123.161:8082");
