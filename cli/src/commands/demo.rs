@@ -143,10 +143,9 @@ fn build_binaries(live: bool) -> Result<(), CliError> {
     if std::env::var_os("CARGO").is_none() && needed.clone().all(|p| find_binary(p).is_some()) {
         return Ok(());
     }
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let release =
         std::env::current_exe().ok().is_some_and(|p| p.components().any(|c| c.as_os_str() == "release"));
-    let mut cmd = std::process::Command::new(cargo);
+    let mut cmd = crate::stack::cargo_command();
     cmd.arg("build").current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     for p in STACK_PACKAGES.iter().chain(live.then_some(&"obqac-live")) {
         cmd.args(["-p", p]);

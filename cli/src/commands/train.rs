@@ -99,8 +99,7 @@ fn trainer() -> Result<PathBuf, CliError> {
     if std::env::var_os("CARGO").is_some() || (find_binary(TRAINER).is_none() && source.is_file()) {
         let release =
             std::env::current_exe().ok().is_some_and(|p| p.components().any(|c| c.as_os_str() == "release"));
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = std::process::Command::new(cargo);
+        let mut cmd = crate::stack::cargo_command();
         cmd.args(["build", "--quiet", "-p", TRAINER, "--bin", TRAINER])
             .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
         if release {

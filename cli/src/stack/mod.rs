@@ -14,7 +14,7 @@ use std::time::Duration;
 pub use config::StackSpec;
 pub use interrupt::Interrupt;
 pub use observe::Observer;
-pub use process::{Proc, find_binary, free_udp_port, test_binary, wait_until};
+pub use process::{Proc, cargo_command, find_binary, free_udp_port, test_binary, wait_until};
 pub use remote::FakeRemote;
 
 /// The processes of a stack, in start order.

@@ -30,6 +30,23 @@ pub fn find_binary(name: &str) -> Option<PathBuf> {
     [dir.join(name), dir.parent()?.join(name)].into_iter().find(|p| p.is_file())
 }
 
+/// A `cargo` command for building more of the workspace from a program `cargo run` started. It
+/// drops the variables `cargo run` sets for that program (`CARGO_PKG_*`, `CARGO_BIN_NAME`, ...):
+/// crates that read such a variable at compile time would otherwise see it change and be
+/// compiled again, with everything that depends on them.
+pub fn cargo_command() -> Command {
+    let mut cmd = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    const SET_FOR_THE_PROGRAM: [&str; 5] =
+        ["CARGO_PKG_", "CARGO_BIN_", "CARGO_CRATE_", "CARGO_MANIFEST_", "CARGO_PRIMARY_PACKAGE"];
+    for (key, _) in std::env::vars_os() {
+        let k = key.to_string_lossy();
+        if SET_FOR_THE_PROGRAM.iter().any(|p| k.starts_with(p)) {
+            cmd.env_remove(&key);
+        }
+    }
+    cmd
+}
+
 /// For tests: the path of the stack's executable `name` ([`find_binary`]). `cargo test
 /// --workspace` builds every binary before any test runs; a test of one package alone (`cargo test
 /// -p obqac`) finds some missing, and then the workspace's binaries are built here, once.
@@ -37,8 +54,7 @@ pub fn test_binary(name: &str) -> PathBuf {
     static BUILD: std::sync::Once = std::sync::Once::new();
     if find_binary(name).is_none() {
         BUILD.call_once(|| {
-            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-            let status = Command::new(cargo)
+            let status = cargo_command()
                 .args(["build", "--workspace", "--bins"])
                 .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
                 .status()
