@@ -34,7 +34,7 @@ if [ "$uninstall" = 1 ]; then
 fi
 
 for b in "${bins[@]}"; do
-  [ -x "$bin_dir/$b" ] || { echo "missing $bin_dir/$b: build with cargo build --release first" >&2; exit 1; }
+  [ -x "$bin_dir/$b" ] || { echo "missing $bin_dir/$b: build with cargo build --release --workspace --bins first" >&2; exit 1; }
 done
 getent group obqac >/dev/null || groupadd --system obqac
 id obqac >/dev/null 2>&1 || useradd --system --gid obqac --groups dialout --home-dir /var/lib/obqac --shell /usr/sbin/nologin obqac

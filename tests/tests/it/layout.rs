@@ -7,13 +7,21 @@ use std::process::Command;
 
 /// The crates in the normal dependency tree of `package`.
 fn normal_dependencies(package: &str) -> Vec<String> {
+    tree(&["-p", package])
+}
+
+/// The crates `cargo tree SELECTION` lists (normal dependencies, features resolved over the
+/// packages the selection names, as cargo resolves them for a build with that selection).
+fn tree(selection: &[&str]) -> Vec<String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
-        .args(["tree", "--offline", "-p", package, "-e", "normal", "--prefix", "none", "--format", "{p}"])
+        .args(["tree", "--offline"])
+        .args(selection)
+        .args(["-e", "normal", "--prefix", "none", "--format", "{p}"])
         .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .output()
         .expect("running cargo tree");
-    assert!(out.status.success(), "cargo tree -p {package}: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "cargo tree {selection:?}: {}", String::from_utf8_lossy(&out.stderr));
     let mut names: Vec<String> = String::from_utf8(out.stdout)
         .unwrap()
         .lines()
@@ -79,6 +87,18 @@ fn the_daemon_links_no_plotting_parallelism_driver_or_bridge_crate() {
 #[test]
 fn the_tool_links_no_network_library_or_websocket_server() {
     assert_none_of("obqac", &["candle-core", "candle-nn", "tokio", "obqac-train"]);
+}
+
+/// `cargo run --release --bin obqac` (the README's first command) selects the workspace's default
+/// members and resolves features over them: they must be the tool alone, or the live view's and
+/// the trainer's feature choices are compiled into the tool's dependencies.
+#[test]
+fn a_command_without_a_package_builds_the_tool_alone() {
+    let deps = tree(&[]);
+    assert!(deps.iter().any(|d| d == "obqac"), "cargo tree did not list the tool: {deps:?}");
+    for f in ["tokio", "candle-core", "obqac-train", "obqac-hil-tests"] {
+        assert!(!deps.iter().any(|d| d == f), "`cargo tree` (the default selection) lists {f}");
+    }
 }
 
 #[test]
