@@ -7,16 +7,10 @@ use obqac_sensors::imu::ImuDecoder;
 
 fn stream() -> Vec<u8> {
     let mut bytes = Vec::new();
-    for i in 0..20_000u64 {
+    for i in 0..20_000usize {
         let m = ImuOut {
-            time_startup_ns: i * 10_000_000,
             ypr_deg: [(i % 360) as f64 - 180.0, 1.0, -2.0],
-            gyro: [0.01, 0.02, 0.3],
-            accel: [0.0, 0.0, -9.8],
-            ins_status: 0x0006,
-            gps_time: (0.0, 0),
-            lla: (0.0, 0.0, 0.0),
-            vel_ned: [0.0; 3],
+            ..ImuOut::at_rest_at(i, 0.01)
         };
         output::vn_binary(&m, 0x1139, &mut bytes);
     }

@@ -174,6 +174,24 @@ pub struct ImuOut {
     pub vel_ned: [f64; 3],
 }
 
+impl ImuOut {
+    /// Sample `i` of a VN-200 at rest, `period_s` apart from 1 s after start-up, INS tracking,
+    /// near Zurich: the recording that tests and benchmarks decode, written once (they change
+    /// the field they are about).
+    pub fn at_rest_at(i: usize, period_s: f64) -> Self {
+        Self {
+            time_startup_ns: 1_000_000_000 + (i as f64 * period_s * 1e9) as u64,
+            ypr_deg: [-120.0, 5.0, -7.0],
+            gyro: [0.01, 0.02, 0.3],
+            accel: [0.0, 0.0, -9.8],
+            ins_status: 0x0006,
+            gps_time: (1000.0, 2400),
+            lla: (47.3, 8.5, 400.0),
+            vel_ned: [0.0; 3],
+        }
+    }
+}
+
 /// Appends a Common-group binary packet with `fields`.
 pub fn vn_binary(m: &ImuOut, fields: u16, out: &mut Vec<u8>) {
     let f = |v: [f64; 3]| v.map(|x| x as f32);

@@ -119,14 +119,9 @@ fn recorded_imu(path: &Path, n: usize, period_s: f64) {
     let mut bytes = vec![];
     for i in 0..n {
         let m = ImuOut {
-            time_startup_ns: 1_000_000_000 + (i as f64 * period_s * 1e9) as u64,
-            ypr_deg: [-120.0, 5.0, -7.0],
-            gyro: [0.01, 0.02, 0.3],
-            accel: [0.0, 0.0, -9.8],
             ins_status: 0x8086,
             gps_time: (1000.0 + i as f64 * period_s, 2400),
-            lla: (47.3, 8.5, 400.0),
-            vel_ned: [0.0; 3],
+            ..ImuOut::at_rest_at(i, period_s)
         };
         let f =
             fields::TIME_STARTUP | fields::YPR | fields::ANGULAR_RATE | fields::ACCEL | fields::INS_STATUS;
