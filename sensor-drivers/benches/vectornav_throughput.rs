@@ -8,10 +8,7 @@ use obqac_sensors::imu::ImuDecoder;
 fn stream() -> Vec<u8> {
     let mut bytes = Vec::new();
     for i in 0..20_000usize {
-        let m = ImuOut {
-            ypr_deg: [(i % 360) as f64 - 180.0, 1.0, -2.0],
-            ..ImuOut::at_rest_at(i, 0.01)
-        };
+        let m = ImuOut { ypr_deg: [(i % 360) as f64 - 180.0, 1.0, -2.0], ..ImuOut::at_rest_at(i, 0.01) };
         output::vn_binary(&m, 0x1139, &mut bytes);
     }
     bytes
