@@ -1,12 +1,26 @@
-//! The stack's one place for geographic facts: the datum, the WGS-84 transform to the local ENU
-//! frame, and latitude/longitude checks.
+//! The stack's one place for geographic facts: the datum and the WGS-84 transform to the local
+//! ENU frame, latitude/longitude checks, and the geographic route and polygon files (GeoJSON, GPX
+//! 1.1, KML 2.2, QGC WPL 110).
 //!
 //! The transform goes through `map_3d` (checked against reference values to well below 1 mm in
-//! the tests).
+//! the tests). Files are read whole (at most [`MAX_FILE_BYTES`], checked before reading) and
+//! parsed without panicking on any bytes; every error names the file.
 
 #![forbid(unsafe_code)]
 
+mod geojson;
+mod polygon;
+mod route;
+
+use std::path::Path;
+
 use map_3d::Ellipsoid;
+
+pub use polygon::{GeoPolygon, MAX_POLYGON_VERTICES, load_polygon, parse_polygon};
+pub use route::{GeoRoute, MAX_ROUTE_POINTS, load_route, parse_route};
+
+/// The largest geographic file read, bytes (the waypoint files' limit).
+pub const MAX_FILE_BYTES: u64 = crate::path::csv::MAX_FILE_BYTES;
 
 /// Origin of the local ENU frame: latitude, longitude (degrees) and ellipsoidal height (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,6 +110,194 @@ impl GeoPoint {
     }
 }
 
+/// The formats of geographic files, recognised by their content.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GeoFormat {
+    /// RFC 7946 GeoJSON: positions `[lon, lat(, alt)]`.
+    GeoJson,
+    /// GPX 1.1: `trk/trkseg/trkpt` or `rte/rtept` with `lat`/`lon` attributes.
+    Gpx,
+    /// KML 2.2: `Placemark/LineString/coordinates`, tuples `lon,lat[,alt]`.
+    Kml,
+    /// QGC WPL 110, the `.waypoints` files of Mission Planner and QGroundControl.
+    QgcWpl,
+}
+
+impl GeoFormat {
+    /// The name used in messages.
+    pub const fn name(self) -> &'static str {
+        match self {
+            GeoFormat::GeoJson => "GeoJSON",
+            GeoFormat::Gpx => "GPX 1.1",
+            GeoFormat::Kml => "KML 2.2",
+            GeoFormat::QgcWpl => "QGC WPL 110",
+        }
+    }
+}
+
+impl std::fmt::Display for GeoFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A problem with a geographic file; every variant names the file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GeoError {
+    /// The file could not be opened or read, or is not UTF-8 text.
+    #[error("{file}: {reason}")]
+    Read {
+        /// File name.
+        file: String,
+        /// OS error.
+        reason: String,
+    },
+    /// The file is over [`MAX_FILE_BYTES`] (checked before reading, so a huge file costs nothing).
+    #[error("{file}: larger than the limit of {limit} bytes")]
+    TooLarge {
+        /// File name.
+        file: String,
+        /// The limit, bytes.
+        limit: u64,
+    },
+    /// Nothing but whitespace.
+    #[error("{file}: the file is empty")]
+    Empty {
+        /// File name.
+        file: String,
+    },
+    /// The content is none of the formats tried.
+    #[error("{file}: not recognised as {tried}{hint}")]
+    Unrecognised {
+        /// File name.
+        file: String,
+        /// The formats tried, in words.
+        tried: String,
+        /// What the content looks like instead (and what the extension suggested), or empty.
+        hint: String,
+    },
+    /// Not well-formed JSON or XML (or XML with a DTD, or of more nodes than a route needs): the
+    /// parser's message, with its line and column.
+    #[error("{file}: {syntax} error: {reason}")]
+    Syntax {
+        /// File name.
+        file: String,
+        /// "JSON" or "XML".
+        syntax: &'static str,
+        /// The parser's message.
+        reason: String,
+    },
+    /// Well-formed, but not one route or polygon of the format (none, two, another geometry).
+    #[error("{file}: {format}: {reason}")]
+    Structure {
+        /// File name.
+        file: String,
+        /// The format recognised.
+        format: GeoFormat,
+        /// What was found instead.
+        reason: String,
+    },
+    /// A malformed row of a line-based file (QGC WPL).
+    #[error("{file}: {format}, line {line}: {reason}")]
+    Line {
+        /// File name.
+        file: String,
+        /// The format recognised.
+        format: GeoFormat,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A point whose latitude or longitude is missing, not a number or out of range.
+    #[error("{file}: {format}, {at}: {reason}")]
+    Point {
+        /// File name.
+        file: String,
+        /// The format recognised.
+        format: GeoFormat,
+        /// Which point: "point 3" (1-based), with the line or ring where known.
+        at: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// More points than a route or polygon may hold.
+    #[error("{file}: more than {limit} points")]
+    TooManyPoints {
+        /// File name.
+        file: String,
+        /// The limit.
+        limit: usize,
+    },
+    /// Too few distinct points for a route (2) or a polygon ring (3).
+    #[error("{file}: {what} needs at least {needed} distinct points, found {found}")]
+    TooFewPoints {
+        /// File name.
+        file: String,
+        /// "the route", or which ring.
+        what: String,
+        /// The least number.
+        needed: usize,
+        /// Distinct points found.
+        found: usize,
+    },
+}
+
+/// Reads a whole file of at most [`MAX_FILE_BYTES`]; returns its display name and text.
+fn read_bounded(path: &Path) -> Result<(String, String), GeoError> {
+    use std::io::Read;
+    let file = path.display().to_string();
+    let read_err = |e: std::io::Error| GeoError::Read { file: file.clone(), reason: e.to_string() };
+    let f = std::fs::File::open(path).map_err(read_err)?;
+    let too_big = || GeoError::TooLarge { file: file.clone(), limit: MAX_FILE_BYTES };
+    if f.metadata().map_err(read_err)?.len() > MAX_FILE_BYTES {
+        return Err(too_big());
+    }
+    // The size is checked again while reading: a file may grow, or be a pipe.
+    let mut bytes = Vec::new();
+    f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(read_err)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(too_big());
+    }
+    match String::from_utf8(bytes) {
+        Ok(text) => Ok((file, text)),
+        Err(e) => {
+            let at = e.utf8_error().valid_up_to();
+            let zip = e.as_bytes().starts_with(b"PK\x03\x04");
+            let hint = if zip { " (a zip archive: a .kmz holds its route as doc.kml inside)" } else { "" };
+            Err(GeoError::Read { file, reason: format!("not UTF-8 text (byte {at}){hint}") })
+        }
+    }
+}
+
+/// The number of distinct points, counted up to `needed` (beyond it the exact count is not needed).
+fn distinct_up_to(points: &[GeoPoint], needed: usize) -> usize {
+    let mut seen: Vec<GeoPoint> = Vec::with_capacity(needed);
+    for p in points {
+        if !seen.contains(p) {
+            seen.push(*p);
+            if seen.len() == needed {
+                break;
+            }
+        }
+    }
+    seen.len()
+}
+
+/// Fails with [`GeoError::TooFewPoints`] unless `points` holds `needed` distinct points.
+fn require_distinct(points: &[GeoPoint], needed: usize, file: &str, what: &str) -> Result<(), GeoError> {
+    let found = distinct_up_to(points, needed);
+    if found < needed {
+        return Err(GeoError::TooFewPoints { file: file.into(), what: what.into(), needed, found });
+    }
+    Ok(())
+}
+
+/// The text without a UTF-8 byte-order mark (some Windows tools write one).
+fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,5 +373,14 @@ mod tests {
         let d = Datum { lat_deg: 47.3, lon_deg: 8.5, height_m: f64::NAN };
         assert!(d.check().unwrap_err().contains("height"));
         assert!(Datum { lat_deg: 47.3, lon_deg: 8.5, height_m: 400.0 }.check().is_ok());
+    }
+
+    #[test]
+    fn distinct_points_are_counted_up_to_the_need() {
+        let a = GeoPoint { lat_deg: 1.0, lon_deg: 2.0 };
+        let b = GeoPoint { lat_deg: 1.0, lon_deg: 2.5 };
+        assert_eq!(distinct_up_to(&[a, a, a], 2), 1);
+        assert_eq!(distinct_up_to(&[a, a, b, a], 3), 2);
+        assert_eq!(distinct_up_to(&[], 2), 0);
     }
 }
