@@ -1,6 +1,6 @@
 //! The stack's one place for geographic facts: the datum and the WGS-84 transform to the local
 //! ENU frame, latitude/longitude checks, and the geographic route and polygon files (GeoJSON, GPX
-//! 1.1, KML 2.2, QGC WPL 110).
+//! 1.1, KML 2.2, QGC WPL 110) with writers to check a route on a map.
 //!
 //! The transform goes through `map_3d` (checked against reference values to well below 1 mm in
 //! the tests). Files are read whole (at most [`MAX_FILE_BYTES`], checked before reading) and
@@ -11,6 +11,7 @@
 mod geojson;
 mod polygon;
 mod route;
+mod write;
 
 use std::path::Path;
 
@@ -18,6 +19,7 @@ use map_3d::Ellipsoid;
 
 pub use polygon::{GeoPolygon, MAX_POLYGON_VERTICES, load_polygon, parse_polygon};
 pub use route::{GeoRoute, MAX_ROUTE_POINTS, load_route, parse_route};
+pub use write::{to_geojson, to_gpx, to_kml};
 
 /// The largest geographic file read, bytes (the waypoint files' limit).
 pub const MAX_FILE_BYTES: u64 = crate::path::csv::MAX_FILE_BYTES;
