@@ -46,6 +46,9 @@ enum Command {
     /// Configuration file tools.
     #[command(subcommand)]
     Config(ConfigCommand),
+    /// Route tools: check the configured route against the limits, export it to a map, import one.
+    #[command(subcommand)]
+    Path(cli::path::PathCommand),
 }
 
 #[derive(Subcommand, Debug)]
@@ -74,6 +77,7 @@ fn main() -> ExitCode {
         Command::FakeRemote(a) => cli::fake_remote::run(a),
         Command::Config(ConfigCommand::Check(a)) => cli::config_check::run(a),
         Command::Config(ConfigCommand::Keys(a)) => cli::config_keys::run(a),
+        Command::Path(c) => cli::path::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

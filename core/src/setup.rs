@@ -420,7 +420,7 @@ impl ControlSetup {
     pub fn from_file(file: &ConfigFile) -> Result<Self, ConfigError> {
         let setup = Self {
             controller: file.section("controller")?,
-            path: file.section("path")?,
+            path: PathConfig::from_file(file)?,
             limits: file.section("limits")?,
             obqac: file.section("obqac")?,
         };

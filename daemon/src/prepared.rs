@@ -16,6 +16,7 @@ use super::recorder::{RECORDER_KEYS, RecorderConfig};
 use super::remote::{REMOTE_KEYS, RemoteConfig, RemoteRules};
 use super::state_machine::StateConfig;
 use obqac_core::control::{BuildError, Controller, ControllerSpec};
+use obqac_core::geo::Datum;
 use obqac_core::model::State;
 use obqac_core::path::{PathError, Reference};
 use obqac_core::setup::{ControlSetup, ControllerConfig, ControllerKind};
@@ -47,6 +48,9 @@ pub struct DaemonConfig {
     pub lever_arm_flu: [f64; 3],
     /// `[remote]`.
     pub remote: RemoteConfig,
+    /// The site's datum (`[gps]`, or the route's first point): fixed for the process's life, as
+    /// the GPS driver converts its fixes about the datum it started with.
+    pub datum: Datum,
 }
 
 /// Reads `[gps] antenna_lever_arm_m` (owned by the GPS driver's section) without its other keys.
@@ -75,6 +79,7 @@ impl DaemonConfig {
             recorder: file.section("recorder")?,
             lever_arm_flu: lever_arm(file)?,
             remote: file.section("remote")?,
+            datum: obqac_core::geo::site::datum(file)?,
         })
     }
 

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use obqac_ipc::ConfigFile;
+use obqac_ipc::config::ConfigError;
 
 use super::prepared::{DaemonConfig, PrepareError, Prepared};
 
@@ -27,6 +28,14 @@ pub fn prepare_reload(
 ) -> Result<Reloaded, PrepareError> {
     let mut file = ConfigFile::load(path)?;
     let candidate = DaemonConfig::from_file(&file)?;
+    if candidate.datum != running.datum {
+        let why = format!(
+            "the site's datum would move from {:?} to {:?} (a new route with gps.datum = \"route_start\", or \
+             new datum keys); the GPS driver converts fixes about the datum it started with: restart the stack",
+            running.datum, candidate.datum
+        );
+        return Err(ConfigError::invalid("gps.datum", "(changed)", why).into());
+    }
     let restart_only = running.restart_only_changes(&candidate);
     running.pin_restart_only(&mut file);
     let mut prepared = Box::new(Prepared::from_file(&file, None)?);

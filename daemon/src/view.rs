@@ -9,9 +9,10 @@
 
 use foxglove::Encode;
 use foxglove::messages::{
-    Color, CubePrimitive, FrameTransform, LinePrimitive, LocationFix, Point3, Pose, PoseInFrame, Quaternion,
-    SceneEntity, SceneUpdate, Timestamp, Vector3, line_primitive, location_fix,
+    Color, CubePrimitive, FrameTransform, GeoJson, LinePrimitive, LocationFix, Point3, Pose, PoseInFrame,
+    Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3, line_primitive, location_fix,
 };
+use obqac_core::geo::Datum;
 use obqac_core::path::Reference;
 use obqac_ipc::{ControllerState, ControllerStatus, DriverStatus, GnssFix, NEVER, RobotState};
 use serde_json::{Value, json};
@@ -34,6 +35,8 @@ pub const TF: &str = "/tf";
 pub const PATH: &str = "/obqac/path";
 /// The GNSS fix (`LocationFix`) for the Map panel.
 pub const FIX: &str = "/obqac/gnss/fix";
+/// The path in latitude/longitude and the datum (`GeoJson`), for the Map panel.
+pub const ROUTE: &str = "/obqac/route";
 /// The published command `(omega, vx, vy, vz)` and the hold flag (JSON).
 pub const COMMAND: &str = "/obqac/command";
 /// The tracking errors `d_s` (position, m) and `d_theta` (wrapped heading, rad) (JSON).
@@ -93,6 +96,7 @@ pub fn channels() -> Vec<ChannelSpec> {
         builtin::<FrameTransform>(TF),
         builtin::<SceneUpdate>(PATH),
         builtin::<LocationFix>(FIX),
+        builtin::<GeoJson>(ROUTE),
         json_spec(COMMAND, "obqac.Command", {
             let mut p = numbers(&["omega", "vx", "vy", "vz"]);
             p["hold"] = json!({"type": "boolean"});
@@ -555,6 +559,30 @@ pub fn anchor_from(reference: &Reference, k: u64, seen: [f64; 4]) -> [f64; 4] {
     let (s, c) = rot.sin_cos();
     let (dx, dy) = (pk[1] - p0[1], pk[2] - p0[2]);
     [p0[0] + rot, seen[1] - (c * dx - s * dy), seen[2] - (s * dx + c * dy), p0[3]]
+}
+
+/// The path's points (ENU, as [`path_points`] gives them) in latitude/longitude, with the datum
+/// as a point, as GeoJSON for the Map panel; `None` with the placeholder datum (0, 0), which puts
+/// no path anywhere real.
+pub fn route_message(points: &[[f64; 3]], datum: &Datum) -> Option<Message> {
+    if datum.is_placeholder() {
+        return None;
+    }
+    let lon_lat = |e: f64, n: f64| {
+        let (lat, lon, _) = datum.to_geodetic([e, n, 0.0]);
+        json!([lon, lat])
+    };
+    let line: Vec<Value> = points.iter().map(|p| lon_lat(p[0], p[1])).collect();
+    let geojson = json!({
+        "type": "FeatureCollection",
+        "features": [
+            {"type": "Feature", "properties": {"name": "path"},
+             "geometry": {"type": "LineString", "coordinates": line}},
+            {"type": "Feature", "properties": {"name": "datum"},
+             "geometry": {"type": "Point", "coordinates": [datum.lon_deg, datum.lat_deg]}},
+        ],
+    });
+    Some(encoded(ROUTE, &GeoJson { geojson: geojson.to_string() }))
 }
 
 /// The path as a line strip in `map`, plus a box for the robot's body locked to `base_link`.

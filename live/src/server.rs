@@ -65,6 +65,8 @@ impl Inputs {
 struct PathSource {
     reference: Reference,
     anchored: bool,
+    /// The site's datum, for the path in latitude/longitude.
+    datum: obqac_core::geo::Datum,
 }
 
 /// The running live view.
@@ -98,7 +100,7 @@ impl Live {
         let addr = cfg.socket_addr()?;
         let path = obqac_daemon::prepared::DaemonConfig::from_file(file).ok().and_then(|d| {
             let reference = d.setup.path.reference(d.controller().period_s, 1).ok()?;
-            Some(PathSource { reference, anchored: d.setup.path.anchor == Anchor::StartPose })
+            Some(PathSource { reference, anchored: d.setup.path.anchor == Anchor::StartPose, datum: d.datum })
         });
         let inputs = Inputs::open(&ipc)?;
         let context = Context::new();
@@ -200,8 +202,11 @@ impl Live {
         let key = anchor.unwrap_or_default().map(|x| (x * 1000.0).round() as i64 as u64);
         let due = self.last_path.is_none_or(|(t, k)| t.elapsed() >= PATH_EVERY || k != key);
         if due {
-            let m = view::path_message(&view::path_points(&src.reference, anchor), now);
-            self.log(&m, now);
+            let points = view::path_points(&src.reference, anchor);
+            self.log(&view::path_message(&points, now), now);
+            if let Some(m) = view::route_message(&points, &src.datum) {
+                self.log(&m, now);
+            }
             self.last_path = Some((Instant::now(), key));
         }
     }

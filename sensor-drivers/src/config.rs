@@ -4,7 +4,8 @@
 use crate::config_keys::{FAKE_SENSORS_KEYS, GPS_KEYS, IMU_KEYS};
 use std::path::PathBuf;
 
-use obqac_ipc::config::{ConfigError, Validate, check_int, check_range};
+use obqac_core::geo::site::DatumSource;
+use obqac_ipc::config::{ConfigError, ConfigFile, Validate, check_int, check_range};
 use serde::Deserialize;
 
 use crate::geodesy::Datum;
@@ -59,7 +60,10 @@ pub struct GpsConfig {
     pub device: PathBuf,
     /// Baud rate (the SF-3040's NMEA port rate is set with `[PORT]`; 57600 is the NavCom example).
     pub baud: u32,
-    /// Datum latitude, degrees WGS-84.
+    /// Where the datum comes from: these keys, or the first point of `[path] geo_file`.
+    pub datum: DatumSource,
+    /// Datum latitude, degrees WGS-84 (with `datum = "route_start"`: the route's first point,
+    /// once read by [`GpsConfig::from_file`]).
     pub datum_lat_deg: f64,
     /// Datum longitude, degrees WGS-84.
     pub datum_lon_deg: f64,
@@ -92,6 +96,7 @@ impl Default for GpsConfig {
         Self {
             device: "/dev/ttyUSB0".into(),
             baud: 57600,
+            datum: DatumSource::Keys,
             datum_lat_deg: 0.0,
             datum_lon_deg: 0.0,
             datum_height_m: 0.0,
@@ -108,6 +113,16 @@ impl Default for GpsConfig {
 }
 
 impl GpsConfig {
+    /// Reads `[gps]` of `file` with the site's datum resolved ([`obqac_core::geo::site::datum`]:
+    /// the one datum of every process), so [`GpsConfig::datum`] is the stack's.
+    pub fn from_file(file: &ConfigFile) -> Result<Self, ConfigError> {
+        let mut cfg: GpsConfig = file.section("gps")?;
+        let datum = obqac_core::geo::site::datum(file)?;
+        (cfg.datum_lat_deg, cfg.datum_lon_deg, cfg.datum_height_m) =
+            (datum.lat_deg, datum.lon_deg, datum.height_m);
+        Ok(cfg)
+    }
+
     /// The local frame's origin.
     pub fn datum(&self) -> Datum {
         Datum { lat_deg: self.datum_lat_deg, lon_deg: self.datum_lon_deg, height_m: self.datum_height_m }

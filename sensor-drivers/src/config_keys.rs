@@ -38,6 +38,13 @@ pub const GPS_KEYS: Keys = Keys {
         ),
         key("baud", Some("57600"), Allowed::int(1200, 4000000), Apply::Start, "Baud rate"),
         key(
+            "datum",
+            Some("\"keys\""),
+            Allowed::OneOf(obqac_core::geo::site::DATUM_SOURCES),
+            Apply::Start,
+            "Where the datum comes from: \"keys\" (datum_lat_deg, datum_lon_deg, datum_height_m) or \"route_start\" (the first point of path.geo_file, with path.kind = \"geo\", at datum_height_m); every process of the stack takes the same datum from the same file",
+        ),
+        key(
             "datum_lat_deg",
             Some("0.0"),
             Allowed::closed(-90.0, 90.0),

@@ -109,8 +109,7 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
     match name {
         "ipc" => parsed::<IpcConfig>(file, name),
         "controller" => parsed::<ControllerConfig>(file, name),
-        "path" => file
-            .section::<PathConfig>(name)
+        "path" => PathConfig::from_file(file)
             .map_err(|e| e.to_string())
             .and_then(|p| p.reference(0.05, 1).map(|_| format!("{p:?}")).map_err(|e| e.to_string())),
         "limits" => parsed::<LimitsConfig>(file, name),
@@ -131,7 +130,10 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
         "bridge" => parsed::<BridgeConfig>(file, name),
         "fake_go1" => parsed::<FakeGo1Config>(file, name),
         // The controller reads the antenna lever arm from [gps] too: check its view as well.
-        "gps" => also(parsed::<GpsConfig>(file, name), lever_arm(file).map(drop).map_err(|e| e.to_string())),
+        "gps" => also(
+            GpsConfig::from_file(file).map(|v| format!("{v:?}")).map_err(|e| e.to_string()),
+            lever_arm(file).map(drop).map_err(|e| e.to_string()),
+        ),
         "imu" => parsed::<ImuConfig>(file, name),
         "fake_sensors" => parsed::<FakeSensorsConfig>(file, name),
         // obqac-live also holds its rate to the controller's.

@@ -44,6 +44,10 @@ pub struct DemoArgs {
     /// Also start the live Foxglove view (`obqac-live`, `[live] bind_addr`) and print its URL.
     #[arg(long)]
     pub live: bool,
+    /// Track this geographic route (GeoJSON, GPX, KML or QGC WPL) instead of the scenario's path:
+    /// the datum is the route's first point and the fake robot starts near it.
+    #[arg(long)]
+    pub route: Option<PathBuf>,
 }
 
 /// How long `obqac demo --live` waits for the live view to serve.
@@ -66,7 +70,17 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     if let Some(kind) = args.controller {
         user.set("controller", "kind", kind.name());
     }
-    let exp = Experiment::new(Some(args.scenario), &user).map_err(CliError::usage)?;
+    let exp = match &args.route {
+        None => Experiment::new(Some(args.scenario), &user).map_err(CliError::usage)?,
+        Some(route) => {
+            let mut file = args.scenario.config().map_err(CliError::usage)?;
+            file.overlay(&user);
+            on_route(&mut file, route)?;
+            let mut exp = Experiment::new(None, &file).map_err(CliError::usage)?;
+            exp.scenario = format!("{} on {}", args.scenario.name(), route.display());
+            exp
+        }
+    };
     let q0 = Start::Random.pose(&exp.reference, &exp.sim, &mut trial_rng(args.seed, 0));
     let run_dir = std::path::absolute(&args.out).map_err(|e| CliError::Runtime(e.into()))?;
     std::fs::create_dir_all(&run_dir).map_err(|e| CliError::Runtime(e.into()))?;
@@ -102,6 +116,30 @@ pub fn run(args: &DemoArgs) -> Result<(), CliError> {
         )));
     }
     report(&run_dir, &exp, &result)
+}
+
+/// Points the configuration at the geographic route `route` with its first point as the datum:
+/// the shape's placement keys go (they do not apply to a geographic route), and an open route
+/// stops at its end instead of looping.
+fn on_route(file: &mut obqac_ipc::ConfigFile, route: &Path) -> Result<(), CliError> {
+    let abs = std::path::absolute(route).map_err(|e| CliError::Runtime(e.into()))?;
+    let points = obqac_core::geo::load_route(&abs).map_err(CliError::usage)?.points;
+    for key in ["centre", "scale", "rotation_rad", "csv_file"] {
+        file.remove("path", key);
+    }
+    if file.get("path", "heading").and_then(|v| v.as_str()) == Some("file") {
+        file.remove("path", "heading");
+    }
+    file.set("path", "kind", "geo");
+    file.set("path", "geo_file", abs.display().to_string());
+    file.set("gps", "datum", "route_start");
+    let datum = obqac_core::geo::site::datum(file).map_err(CliError::usage)?;
+    // The datum is the first point: the route is closed when its last point is within 1 cm of it.
+    let [e, n] = datum.to_east_north(points[points.len() - 1]);
+    if e.hypot(n) >= 0.01 {
+        file.set("path", "end", "stop");
+    }
+    Ok(())
 }
 
 /// Starts `obqac-live` beside the stack and returns the URL it serves, read from its first line.

@@ -10,6 +10,7 @@ pub mod demo;
 pub mod doctor;
 pub mod fake_remote;
 pub mod output;
+pub mod path;
 pub mod reach;
 pub mod replay;
 pub mod report;

@@ -11,7 +11,7 @@ pub mod remote;
 use std::path::PathBuf;
 use std::time::Duration;
 
-pub use config::StackSpec;
+pub use config::{DEMO_DATUM, StackSpec};
 pub use interrupt::Interrupt;
 pub use observe::Observer;
 pub use process::{Proc, cargo_command, find_binary, free_udp_port, test_binary, wait_until};

@@ -837,3 +837,47 @@ fn the_daemon_speaks_sd_notify_on_a_real_socket() {
     assert!(d.wait_exit(Duration::from_secs(10)).success());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_bad_route_file_on_sighup_keeps_the_running_route_and_a_moved_datum_is_refused() {
+    let routes = std::env::temp_dir().join(format!("t_daemon_georoute_files_{}", std::process::id()));
+    std::fs::create_dir_all(&routes).unwrap();
+    let route = routes.join("field.geojson");
+    let line = |lon0: f64| {
+        format!(r#"{{"type":"LineString","coordinates":[[{lon0},47.0],[{},47.0]]}}"#, lon0 + 0.0005)
+    };
+    std::fs::write(&route, line(8.5)).unwrap();
+    let extra = format!(
+        "[path]\nkind = \"geo\"\ngeo_file = {:?}\n[gps]\ndatum = \"route_start\"\n",
+        route.display().to_string()
+    );
+    let d = Daemon::start("georoute", &extra);
+    let failures = |n: u64| {
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while d.ctl(CtlCommand::Status).reload_failures < n {
+            assert!(Instant::now() < deadline, "{}", d.log());
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    // An unterminated XML element where the route was: refused, the running route kept.
+    std::fs::write(&route, "<gpx version=\"1.1\"><trk><trkseg>").unwrap();
+    d.signal(libc::SIGHUP);
+    failures(1);
+    assert_eq!(d.ctl(CtlCommand::Status).config_generation, 1);
+    assert!(d.log().contains("field.geojson"), "{}", d.log());
+    // A valid route starting 7.6 m further east: the datum would move under the GPS driver.
+    std::fs::write(&route, line(8.5001)).unwrap();
+    d.signal(libc::SIGHUP);
+    failures(2);
+    assert_eq!(d.ctl(CtlCommand::Status).config_generation, 1);
+    assert!(d.log().contains("restart the stack"), "{}", d.log());
+    // The same start again: accepted.
+    std::fs::write(&route, line(8.5)).unwrap();
+    d.signal(libc::SIGHUP);
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while d.ctl(CtlCommand::Status).config_generation < 2 {
+        assert!(Instant::now() < deadline, "{}", d.log());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = std::fs::remove_dir_all(&routes);
+}

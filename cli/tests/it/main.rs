@@ -5,6 +5,7 @@ mod compare_bound;
 mod config_bounds;
 mod config_example;
 mod daemon_process;
+mod field_routes;
 mod plots;
 mod replay;
 mod tune;

@@ -11,6 +11,7 @@
 mod geojson;
 mod polygon;
 mod route;
+pub mod site;
 mod write;
 
 use std::path::Path;

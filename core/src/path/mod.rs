@@ -1,16 +1,19 @@
-//! Paths and the reference trajectory: built-in shapes and waypoint files (`[path]`), resampled
-//! at constant speed.
+//! Paths and the reference trajectory: built-in shapes, waypoint files and geographic routes
+//! (`[path]`), resampled at constant speed.
 
 #![forbid(unsafe_code)]
 
 pub mod csv;
+pub mod fit;
 pub mod reference;
 pub mod shapes;
+pub mod teach;
 
 use crate::config::schema::{Allowed, Apply, Keys, key};
 use std::path::PathBuf;
 
-use crate::config::{ConfigError, Validate};
+use crate::config::{ConfigError, ConfigFile, Validate};
+use crate::geo::{Datum, GeoError};
 use serde::{Deserialize, Serialize};
 
 pub use reference::{End, Heading, Reference};
@@ -31,6 +34,9 @@ pub enum PathKind {
     Line,
     /// Waypoints from `path.csv_file`.
     Csv,
+    /// A route in latitude/longitude from `path.geo_file` (GeoJSON, GPX, KML or a QGC WPL
+    /// mission), converted to ENU about the datum.
+    Geo,
 }
 
 /// Reference heading modes.
@@ -78,6 +84,8 @@ pub struct PathConfig {
     pub kind: PathKind,
     /// Waypoint file for `kind = "csv"`.
     pub csv_file: Option<PathBuf>,
+    /// Geographic route file for `kind = "geo"`.
+    pub geo_file: Option<PathBuf>,
     /// Translation applied after scaling and rotating, metres.
     pub centre: [f64; 2],
     /// Scale factor of the shape.
@@ -100,6 +108,10 @@ pub struct PathConfig {
     pub laps: u32,
     /// Anchoring (used by the daemon; the simulator always starts the path where it is defined).
     pub anchor: Anchor,
+    /// The site's datum ([`crate::geo::site::datum`]), which a geographic route needs to become
+    /// ENU metres. Not a key of `[path]`: set by [`PathConfig::from_file`].
+    #[serde(skip)]
+    pub datum: Option<Datum>,
 }
 
 impl Default for PathConfig {
@@ -107,6 +119,7 @@ impl Default for PathConfig {
         Self {
             kind: PathKind::Lemniscate,
             csv_file: None,
+            geo_file: None,
             centre: [0.0, 0.0],
             scale: 1.0,
             rotation_rad: 0.0,
@@ -118,6 +131,7 @@ impl Default for PathConfig {
             end: EndMode::Stop,
             laps: 1,
             anchor: Anchor::Absolute,
+            datum: None,
         }
     }
 }
@@ -143,6 +157,9 @@ pub enum PathError {
     /// Bad waypoint file.
     #[error(transparent)]
     Csv(#[from] csv::CsvError),
+    /// Bad geographic route file.
+    #[error("path.geo_file {0}")]
+    Geo(#[from] GeoError),
     /// The keys together imply a reference larger than [`MAX_REFERENCE_POINTS`].
     #[error(
         "path.*: the reference would have {points:.0} points (limit {limit}); it is implied by {keys}: \
@@ -191,13 +208,7 @@ impl Validate for PathConfig {
         PATH_KEYS.number("constant_heading_rad", self.constant_heading_rad)?;
         PATH_KEYS.numbers("face_point", &self.face_point, None)?;
         PATH_KEYS.integer("laps", self.laps as i64)?;
-        if self.kind == PathKind::Csv && self.csv_file.is_none() {
-            return Err(ConfigError::invalid(
-                "path.csv_file",
-                "(missing)",
-                "required when path.kind = \"csv\"",
-            ));
-        }
+        self.validate_files()?;
         if self.heading == HeadingMode::File && self.kind != PathKind::Csv {
             return Err(ConfigError::invalid(
                 "path.heading",
@@ -210,6 +221,59 @@ impl Validate for PathConfig {
 }
 
 impl PathConfig {
+    /// Reads `[path]` of `file` with the site's datum, which a geographic route needs (the one
+    /// way every process builds the path from a file).
+    pub fn from_file(file: &ConfigFile) -> Result<Self, ConfigError> {
+        let mut path: PathConfig = file.section("path")?;
+        if path.kind == PathKind::Geo {
+            path.datum = Some(crate::geo::site::datum(file)?);
+        }
+        Ok(path)
+    }
+
+    /// Each file key with its kind, and the keys that do not apply to a geographic route.
+    fn validate_files(&self) -> Result<(), ConfigError> {
+        for (kind, key, value) in
+            [(PathKind::Csv, "csv_file", &self.csv_file), (PathKind::Geo, "geo_file", &self.geo_file)]
+        {
+            let name = format!("{kind:?}").to_lowercase();
+            match (self.kind == kind, value) {
+                (true, None) => {
+                    let why = format!("required when path.kind = \"{name}\"");
+                    return Err(ConfigError::invalid(format!("path.{key}"), "(missing)", why));
+                }
+                (false, Some(f)) if kind == PathKind::Geo => {
+                    let why = format!("applies only to path.kind = \"{name}\"; remove it or set the kind");
+                    return Err(ConfigError::invalid(format!("path.{key}"), format!("{f:?}"), why));
+                }
+                _ => {}
+            }
+        }
+        if self.kind == PathKind::Geo {
+            let placed = "does not apply to path.kind = \"geo\": a geographic route is placed by its \
+                          coordinates (remove the key)";
+            if self.scale != 1.0 {
+                return Err(ConfigError::invalid("path.scale", self.scale, placed));
+            }
+            if self.rotation_rad != 0.0 {
+                return Err(ConfigError::invalid("path.rotation_rad", self.rotation_rad, placed));
+            }
+            if self.centre != [0.0, 0.0] {
+                return Err(ConfigError::invalid("path.centre", format!("{:?}", self.centre), placed));
+            }
+        }
+        Ok(())
+    }
+
+    /// The key that names where the path's points come from, for messages.
+    fn source_key(&self) -> &'static str {
+        match self.kind {
+            PathKind::Csv => "csv_file",
+            PathKind::Geo => "geo_file",
+            _ => "scale",
+        }
+    }
+
     /// The polyline in the world frame.
     pub fn polyline(&self) -> Result<Polyline, PathError> {
         let mut line = match self.kind {
@@ -218,13 +282,14 @@ impl PathConfig {
             PathKind::Rectangle => shapes::rectangle(),
             PathKind::Line => shapes::line(),
             PathKind::Csv => csv::load(self.csv_file.as_deref().expect("validated: csv_file is set"))?,
+            PathKind::Geo => self.geo_polyline()?,
         };
         line.transform(self.scale, self.rotation_rad, self.centre);
-        let source_key = if self.kind == PathKind::Csv { "csv_file" } else { "scale" };
+        let source_key = self.source_key();
         if let Some(p) =
             line.xy.iter().find(|p| !(p[0].abs() <= MAX_COORDINATE_M && p[1].abs() <= MAX_COORDINATE_M))
         {
-            let source_key = if self.kind == PathKind::Csv { "csv_file" } else { "centre" };
+            let source_key = if source_key == "scale" { "centre" } else { source_key };
             return Err(PathError::OutOfRange { source_key, x: p[0], y: p[1], limit: MAX_COORDINATE_M });
         }
         let length_m = line.length();
@@ -242,6 +307,26 @@ impl PathConfig {
         Ok(line)
     }
 
+    /// The geographic route in ENU metres about the datum (refused with the placeholder datum).
+    fn geo_polyline(&self) -> Result<Polyline, PathError> {
+        let file = self.geo_file.as_deref().expect("validated: geo_file is set");
+        let Some(datum) = self.datum.filter(|d| !d.is_placeholder()) else {
+            return Err(ConfigError::invalid(
+                "gps.datum_lat_deg",
+                "0.0 (the placeholder)",
+                format!(
+                    "path.kind = \"geo\" ({}) needs the site's datum: set [gps] datum = \"route_start\" \
+                     (the route's first point) or datum_lat_deg and datum_lon_deg",
+                    file.display()
+                ),
+            )
+            .into());
+        };
+        let route = crate::geo::load_route(file)?;
+        let xy: Vec<[f64; 2]> = route.points.iter().map(|p| datum.to_east_north(*p)).collect();
+        Ok(Polyline { xy, z: None, heading: None })
+    }
+
     /// Builds the reference at period `ts`, with `pad` look-ahead samples, after checking that
     /// its size stays within [`MAX_REFERENCE_POINTS`].
     pub fn reference(&self, ts: f64, pad: usize) -> Result<Reference, PathError> {
@@ -256,18 +341,22 @@ impl PathConfig {
             .into());
         }
         let end = self.reference_end();
-        let heading = match self.heading {
+        Ok(Reference::build(&line, self.speed_mps, ts, self.reference_heading(), self.z_m, end, pad))
+    }
+
+    /// The reference heading rule of `heading`.
+    pub fn reference_heading(&self) -> Heading {
+        match self.heading {
             HeadingMode::Tangent => Heading::Tangent,
             HeadingMode::FacePoint => Heading::FacePoint(self.face_point),
             HeadingMode::Constant => Heading::Constant(self.constant_heading_rad),
             HeadingMode::File => Heading::FromFile,
-        };
-        Ok(Reference::build(&line, self.speed_mps, ts, heading, self.z_m, end, pad))
+        }
     }
 
     /// The number of samples a reference of a path `length_m` long implies (as
     /// [`Reference::build`] lays them), checked against [`MAX_REFERENCE_POINTS`].
-    fn check_size(&self, length_m: f64, ts: f64, pad: usize) -> Result<(), PathError> {
+    pub(crate) fn check_size(&self, length_m: f64, ts: f64, pad: usize) -> Result<(), PathError> {
         let points = Reference::points_for(length_m, self.speed_mps, ts, self.reference_end(), pad);
         if points <= MAX_REFERENCE_POINTS as f64 {
             return Ok(());
@@ -275,6 +364,9 @@ impl PathConfig {
         let shape = match self.kind {
             PathKind::Csv => {
                 format!("path.csv_file = {:?}", self.csv_file.as_deref().unwrap_or(std::path::Path::new("")))
+            }
+            PathKind::Geo => {
+                format!("path.geo_file = {:?}", self.geo_file.as_deref().unwrap_or(std::path::Path::new("")))
             }
             kind => {
                 format!("path.kind = {:?}, path.scale = {}", format!("{kind:?}").to_lowercase(), self.scale)
@@ -306,7 +398,7 @@ pub const PATH_KEYS: Keys = Keys {
         key(
             "kind",
             Some("\"lemniscate\""),
-            Allowed::OneOf(&["lemniscate", "circle", "rectangle", "line", "csv"]),
+            Allowed::OneOf(&["lemniscate", "circle", "rectangle", "line", "csv", "geo"]),
             Apply::Reload,
             "A reload that changes anything here after a start holds the robot until `obqac ctl resume`, which continues from the new path's point nearest the robot (within the lap it was in)",
         ),
@@ -316,6 +408,13 @@ pub const PATH_KEYS: Keys = Keys {
             Allowed::Rule("a waypoint file; required with kind = \"csv\", absent otherwise"),
             Apply::Reload,
             "Waypoint file for kind = \"csv\" (required then; absent otherwise)",
+        ),
+        key(
+            "geo_file",
+            None,
+            Allowed::Rule("a route file; required with kind = \"geo\", absent otherwise"),
+            Apply::Reload,
+            "Route in WGS-84 latitude/longitude for kind = \"geo\": GeoJSON (one LineString), GPX 1.1 (one track or route), KML 2.2 (one LineString) or a QGC WPL 110 mission (NAV_WAYPOINT rows), recognised by content; heights are ignored (the body height is z_m); scale, rotation_rad and centre do not apply",
         ),
         key(
             "centre",

@@ -83,6 +83,7 @@ fn run(args: Args, prepared: Box<Prepared>) -> anyhow::Result<()> {
             Ok(mut r) => {
                 tracing::info!("recording to {}", r.files()[0].display());
                 r.set_reference(prepared.reference.clone());
+                r.set_datum(cfg.datum);
                 Ok(Some(r))
             }
             Err(e) => {

@@ -7,6 +7,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
+use obqac_core::geo::Datum;
 use obqac_core::path::Reference;
 
 use super::config::RecorderConfig;
@@ -49,6 +50,8 @@ pub struct Recorder {
     /// The unanchored reference of the recorded configuration, for the path channel (None: not
     /// given, no path written).
     reference: Option<Reference>,
+    /// The site's datum, for the route in latitude/longitude (None: not recorded).
+    datum: Option<Datum>,
     files: Vec<PathBuf>,
 }
 
@@ -70,6 +73,7 @@ impl Recorder {
             file: None,
             config: (generation, config_toml.to_string()),
             reference: None,
+            datum: None,
             files: Vec::new(),
         };
         r.open_next()?;
@@ -166,6 +170,12 @@ impl Recorder {
         self.reference = Some(reference);
     }
 
+    /// The site's datum, so the path is also recorded in latitude/longitude for the Map panel
+    /// (fixed for the process's life, as the drivers' datum is).
+    pub fn set_datum(&mut self, datum: Datum) {
+        self.datum = Some(datum);
+    }
+
     fn message(
         &mut self,
         channel: impl Fn(&OpenFile) -> Option<u16>,
@@ -220,8 +230,12 @@ impl Recorder {
             && let Some(reference) = &self.reference
         {
             let anchored = r.anchor.iter().all(|x| x.is_finite()).then_some(r.anchor);
-            let msg = view::path_message(&view::path_points(reference, anchored), t);
-            self.view_message(&msg, t)?;
+            let points = view::path_points(reference, anchored);
+            let route = self.datum.and_then(|d| view::route_message(&points, &d));
+            self.view_message(&view::path_message(&points, t), t)?;
+            if let Some(msg) = route {
+                self.view_message(&msg, t)?;
+            }
             if let Some(f) = self.file.as_mut() {
                 f.path_written = Some(path_key);
             }

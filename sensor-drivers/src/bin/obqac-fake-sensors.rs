@@ -52,7 +52,7 @@ fn main() -> ExitCode {
 fn run(args: Args) -> Result<(), DriverError> {
     let file = load_or_default(args.config.as_deref())?;
     let mut cfg: FakeSensorsConfig = file.section("fake_sensors")?;
-    let gps: GpsConfig = file.section("gps")?;
+    let gps = GpsConfig::from_file(&file)?;
     let imu: ImuConfig = file.section("imu")?;
     let ipc: IpcConfig = file.section("ipc")?;
     if let Some(p) = &args.gps_link {

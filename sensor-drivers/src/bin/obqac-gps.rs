@@ -31,7 +31,7 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> Result<(), DriverError> {
     let file = args.common.load()?;
-    let mut cfg: GpsConfig = file.section("gps")?;
+    let mut cfg = GpsConfig::from_file(&file)?;
     let ipc: IpcConfig = file.section("ipc")?;
     if let Some(d) = &args.common.device {
         cfg.device = d.clone();

@@ -5,6 +5,7 @@ mod common;
 mod demo_signals;
 mod doctor;
 mod faults;
+mod field_routes;
 mod layout;
 mod live_view;
 mod remote;

@@ -214,7 +214,7 @@ fn imu_stream(cfg: &ImuConfig, timeout: Duration) -> Vec<Check> {
 
 /// The serial checks of both drivers.
 pub fn checks(file: &ConfigFile, timeout: Duration, users: &Users) -> Vec<Check> {
-    let mut out = match file.section::<GpsConfig>("gps") {
+    let mut out = match GpsConfig::from_file(file) {
         Ok(c) => gps(&c, timeout, users),
         Err(e) => vec![Check::fail("gps device", e.to_string(), "fix [gps]")],
     };
