@@ -237,3 +237,24 @@ fn route_start_puts_the_datum_on_the_first_point_and_sim_and_compare_run_on_it()
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("obqac"), "{out}");
 }
+
+#[test]
+fn a_bad_route_stops_the_controller_and_the_gps_driver_at_start_naming_the_file() {
+    let d = Dir::new("start_bad");
+    let route = d.file("field.kml", "<kml><Document><Placemark><LineString><coordinates>8.5,47 8.6,47");
+    let c = d.file(
+        "c.toml",
+        &format!(
+            "[ipc]\nprefix = \"t_routes_start_bad_{}\"\n[gps]\ndatum = \"route_start\"\n[path]\nkind = \"geo\"\n\
+             geo_file = {:?}\n",
+            std::process::id(),
+            s(&route)
+        ),
+    );
+    for bin in ["obqac-controller", "obqac-gps"] {
+        let out = Command::new(obqac::stack::test_binary(bin)).arg("--config").arg(&c).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bin}: {err}");
+        assert!(err.contains("field.kml") && !err.contains("panicked"), "{bin}: {err}");
+    }
+}
