@@ -656,6 +656,22 @@ mod tests {
     }
 
     #[test]
+    fn the_route_is_geojson_in_lat_lon_and_absent_without_a_datum() {
+        let d = Datum { lat_deg: 47.3769, lon_deg: 8.5417, height_m: 408.0 };
+        let m = route_message(&[[0.0, 0.0, 0.29], [100.0, 0.0, 0.29]], &d).unwrap();
+        assert_eq!(m.topic, ROUTE);
+        let g: Value = serde_json::from_str(&GeoJson::decode(m.data.as_slice()).unwrap().geojson).unwrap();
+        let line = &g["features"][0]["geometry"];
+        assert_eq!(line["type"], "LineString");
+        let end = &line["coordinates"][1];
+        let [e, n, _] = d.to_enu(end[1].as_f64().unwrap(), end[0].as_f64().unwrap(), d.height_m);
+        assert!((e - 100.0).abs() < 1e-6 && n.abs() < 1e-6, "{e}, {n}");
+        assert_eq!(g["features"][1]["geometry"]["coordinates"], json!([d.lon_deg, d.lat_deg]));
+        let placeholder = Datum { lat_deg: 0.0, lon_deg: 0.0, height_m: 0.0 };
+        assert!(route_message(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], &placeholder).is_none());
+    }
+
+    #[test]
     fn an_unknown_pose_publishes_no_pose_and_nan_becomes_null() {
         let status = ControllerStatus { pose: [f64::NAN; 4], pos_err_m: f64::NAN, ..Default::default() };
         let msgs = cycle_messages(&(&status).into(), 0);

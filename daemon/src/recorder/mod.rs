@@ -222,7 +222,11 @@ mod tests {
         let mut r = Recorder::create(&cfg, "run", 1, toml).unwrap();
         let circle =
             obqac_core::path::PathConfig { kind: obqac_core::path::PathKind::Circle, ..Default::default() };
-        r.set_reference(circle.reference(0.05, 1).unwrap());
+        let reference = circle.reference(0.05, 1).unwrap();
+        let start = reference.at(0);
+        r.set_reference(reference);
+        let datum = obqac_core::geo::Datum { lat_deg: 47.3769, lon_deg: 8.5417, height_m: 408.0 };
+        r.set_datum(datum);
         for c in 0..10 {
             let mut rec = record(c);
             rec.pose = [0.5, 1.0 + c as f64, 2.0, 0.29];
@@ -237,6 +241,7 @@ mod tests {
         let (mut schemas, mut topics) = (BTreeMap::new(), BTreeMap::new());
         let mut count: BTreeMap<String, usize> = BTreeMap::new();
         let mut xs = vec![];
+        let mut route = None;
         for rec in mcap::read::LinearReader::new(&bytes).unwrap() {
             match rec.unwrap() {
                 mcap::records::Record::Schema { header, data } => {
@@ -248,6 +253,9 @@ mod tests {
                 mcap::records::Record::Message { header, data } => {
                     let topic = &topics[&header.channel_id].0;
                     *count.entry(topic.clone()).or_default() += 1;
+                    if topic == view::ROUTE {
+                        route = Some(foxglove::messages::GeoJson::decode(&*data).unwrap().geojson);
+                    }
                     if topic == view::POSE {
                         let p = foxglove::messages::PoseInFrame::decode(&*data).unwrap();
                         xs.push(p.pose.unwrap().position.unwrap().x);
@@ -269,6 +277,13 @@ mod tests {
         }
         assert_eq!(xs, (0..10).map(|c| 1.0 + c as f64).collect::<Vec<_>>());
         assert_eq!(count[view::PATH], 1, "the path once per file and anchor");
+        assert_eq!(count[view::ROUTE], 1, "the route with the path");
+        // The route's first point is the circle's start.
+        let route: serde_json::Value = serde_json::from_str(&route.unwrap()).unwrap();
+        let first = &route["features"][0]["geometry"]["coordinates"][0];
+        let (lon, lat) = (first[0].as_f64().unwrap(), first[1].as_f64().unwrap());
+        let [e, n, _] = datum.to_enu(lat, lon, datum.height_m);
+        assert!((e - start[1]).abs() < 1e-6 && (n - start[2]).abs() < 1e-6, "{e}, {n} vs {start:?}");
         assert_eq!(count[view::FIX], 5, "the fix once per new fix: {count:?}");
         assert_eq!(count[CYCLE_TOPIC], 10);
         // report and replay read the cycle records as before
