@@ -223,7 +223,8 @@ mod tests {
         let circle =
             obqac_core::path::PathConfig { kind: obqac_core::path::PathKind::Circle, ..Default::default() };
         let reference = circle.reference(0.05, 1).unwrap();
-        let start = reference.at(0);
+        // The records' anchor is finite: the path (and the route) are drawn anchored at it.
+        let start = view::path_points(&reference, Some(record(0).anchor))[0];
         r.set_reference(reference);
         let datum = obqac_core::geo::Datum { lat_deg: 47.3769, lon_deg: 8.5417, height_m: 408.0 };
         r.set_datum(datum);
@@ -278,12 +279,12 @@ mod tests {
         assert_eq!(xs, (0..10).map(|c| 1.0 + c as f64).collect::<Vec<_>>());
         assert_eq!(count[view::PATH], 1, "the path once per file and anchor");
         assert_eq!(count[view::ROUTE], 1, "the route with the path");
-        // The route's first point is the circle's start.
+        // The route's first point is the drawn path's first point.
         let route: serde_json::Value = serde_json::from_str(&route.unwrap()).unwrap();
         let first = &route["features"][0]["geometry"]["coordinates"][0];
         let (lon, lat) = (first[0].as_f64().unwrap(), first[1].as_f64().unwrap());
         let [e, n, _] = datum.to_enu(lat, lon, datum.height_m);
-        assert!((e - start[1]).abs() < 1e-6 && (n - start[2]).abs() < 1e-6, "{e}, {n} vs {start:?}");
+        assert!((e - start[0]).abs() < 1e-6 && (n - start[1]).abs() < 1e-6, "{e}, {n} vs {start:?}");
         assert_eq!(count[view::FIX], 5, "the fix once per new fix: {count:?}");
         assert_eq!(count[CYCLE_TOPIC], 10);
         // report and replay read the cycle records as before
