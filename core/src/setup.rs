@@ -133,6 +133,14 @@ pub struct ControllerConfig {
     pub max_stall_s: Option<f64>,
     /// Debug: busy-wait this long inside every controller step (overrun injection), s.
     pub debug_extra_compute_s: f64,
+    /// Once on the path, a position error above this holds (`off_path`), m; 0: off.
+    pub max_path_error_m: f64,
+    /// A state of charge below this holds (`battery_low`), percent.
+    pub min_battery_soc: u8,
+    /// A state of charge below this is a warning, percent.
+    pub warn_battery_soc: u8,
+    /// Roll or pitch beyond this holds (`tilt`), rad.
+    pub max_tilt_rad: f64,
 }
 
 impl Default for ControllerConfig {
@@ -160,6 +168,10 @@ impl Default for ControllerConfig {
             command_valid_for_s: None,
             max_stall_s: None,
             debug_extra_compute_s: 0.0,
+            max_path_error_m: 1.0,
+            min_battery_soc: 15,
+            warn_battery_soc: 25,
+            max_tilt_rad: 0.6,
         }
     }
 }
@@ -221,6 +233,12 @@ impl Validate for ControllerConfig {
             check_range("controller.max_stall_s", v, self.max_lateness_s, 10.0)?;
         }
         CONTROLLER_KEYS.number("debug_extra_compute_s", self.debug_extra_compute_s)?;
+        CONTROLLER_KEYS.number("max_path_error_m", self.max_path_error_m)?;
+        CONTROLLER_KEYS.integer("min_battery_soc", self.min_battery_soc as i64)?;
+        if self.warn_battery_soc < self.min_battery_soc || self.warn_battery_soc > 100 {
+            return Err(CONTROLLER_KEYS.broken("warn_battery_soc", self.warn_battery_soc));
+        }
+        CONTROLLER_KEYS.number("max_tilt_rad", self.max_tilt_rad)?;
         Ok(())
     }
 }
@@ -576,6 +594,34 @@ pub const CONTROLLER_KEYS: Keys = Keys {
             Allowed::closed(0.0, 1.0),
             Apply::Reload,
             "Debug: busy-wait this long inside every controller step (overrun injection), s",
+        ),
+        key(
+            "max_path_error_m",
+            Some("1.0"),
+            Allowed::closed(0.0, 100.0),
+            Apply::Reload,
+            "Once the robot has reached the path, a position error above this holds with cause \"off_path\" until `obqac ctl resume` (before: the start distance plus this), m; 0: off",
+        ),
+        key(
+            "min_battery_soc",
+            Some("15"),
+            Allowed::int(0, 100),
+            Apply::Reload,
+            "A robot state of charge below this holds with cause \"battery_low\"; resume is refused while below, percent (0 or 255 reported: the check is off, with a warning)",
+        ),
+        key(
+            "warn_battery_soc",
+            Some("25"),
+            Allowed::Rule("an integer in [min_battery_soc, 100]"),
+            Apply::Reload,
+            "A robot state of charge below this is a warning (logged once, shown in the status), percent",
+        ),
+        key(
+            "max_tilt_rad",
+            Some("0.6"),
+            Allowed::positive(1.6),
+            Apply::Reload,
+            "Roll or pitch beyond this (the robot's IMU, and the VN-200 with pose_source = \"gnss_imu\") holds with cause \"tilt\", rad",
         ),
     ],
 };

@@ -80,6 +80,31 @@ pub fn entry(e: &Event) -> Entry {
             let accepted = resume && outcome == CtlOutcome::Accepted;
             (cycle, "remote", text, if accepted { Level::INFO } else { Level::WARN })
         }
+        Event::Safety { cycle, event } => {
+            use crate::safety::SafetyEvent as S;
+            let (text, level) = match event {
+                S::GnssJump { jump_m, quality_before, quality_after } => (
+                    format!(
+                        "GNSS jump of {jump_m:.3} m from the predicted position (more than gps.max_jump_m); fix quality {quality_before} before, {quality_after} after: hold (gnss_jump) until the fixes settle"
+                    ),
+                    Level::WARN,
+                ),
+                S::GnssSettled => (
+                    "GNSS fixes consistent for gps.jump_settle_s: the gnss_jump hold clears".to_string(),
+                    Level::INFO,
+                ),
+                S::BatteryWarn { soc } => {
+                    (format!("battery at {soc}%, below controller.warn_battery_soc"), Level::WARN)
+                }
+                S::BatteryUnknown { soc } => (
+                    format!(
+                        "the battery check is off: the robot reports no state of charge ({soc}) or there is no robot state"
+                    ),
+                    Level::WARN,
+                ),
+            };
+            (cycle, "safety", text, level)
+        }
         Event::PublishFailed { cycle } => {
             (cycle, "publish", "publishing the command failed".to_string(), Level::ERROR)
         }

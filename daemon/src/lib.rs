@@ -18,6 +18,7 @@ pub mod recorder;
 pub mod reload;
 pub mod remote;
 pub mod runtime;
+pub mod safety;
 pub mod state_machine;
 pub mod supervisor;
 pub mod telemetry;

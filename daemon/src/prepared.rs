@@ -33,6 +33,25 @@ pub enum PrepareError {
     /// The path cannot be built.
     #[error(transparent)]
     Path(#[from] PathError),
+    /// A point of the route lies outside the fence minus its margin.
+    #[error(
+        "path: reference point {index} at ({east:.3}, {north:.3}) m ENU (lat {lat_deg:.7}, lon {lon_deg:.7}) \
+         is outside the geofence minus geofence.margin_m = {margin_m} m: the route must stay inside the fence"
+    )]
+    RouteOutsideFence {
+        /// Index of the first such reference sample.
+        index: usize,
+        /// East, m.
+        east: f64,
+        /// North, m.
+        north: f64,
+        /// Latitude, degrees.
+        lat_deg: f64,
+        /// Longitude, degrees.
+        lon_deg: f64,
+        /// `geofence.margin_m`.
+        margin_m: f64,
+    },
 }
 
 /// The daemon's validated sections.
@@ -51,6 +70,24 @@ pub struct DaemonConfig {
     /// The site's datum (`[gps]`, or the route's first point): fixed for the process's life, as
     /// the GPS driver converts its fixes about the datum it started with.
     pub datum: Datum,
+    /// `[geofence]`.
+    pub geofence: obqac_core::geo::GeofenceConfig,
+    /// `[gps] max_jump_m`, m.
+    pub max_jump_m: f64,
+    /// `[gps] jump_settle_s`, s.
+    pub jump_settle_s: f64,
+}
+
+/// Reads a number of `[gps]` that the controller uses (`max_jump_m`, `jump_settle_s`), without
+/// the section's other keys; `default` when absent.
+pub fn gps_number(file: &ConfigFile, key: &str, default: f64, lo: f64, hi: f64) -> Result<f64, ConfigError> {
+    let name = format!("gps.{key}");
+    let Some(v) = file.get("gps", key) else { return Ok(default) };
+    let x = v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+    let x =
+        x.ok_or_else(|| ConfigError::invalid(&name, v, format!("must be a finite number in [{lo}, {hi}]")))?;
+    check_range(&name, x, lo, hi)?;
+    Ok(x)
 }
 
 /// Reads `[gps] antenna_lever_arm_m` (owned by the GPS driver's section) without its other keys.
@@ -80,6 +117,9 @@ impl DaemonConfig {
             lever_arm_flu: lever_arm(file)?,
             remote: file.section("remote")?,
             datum: obqac_core::geo::site::datum(file)?,
+            geofence: file.section("geofence")?,
+            max_jump_m: gps_number(file, "max_jump_m", 0.3, 0.0, 100.0)?,
+            jump_settle_s: gps_number(file, "jump_settle_s", 2.0, 0.0, 60.0)?,
         })
     }
 
@@ -122,7 +162,7 @@ impl DaemonConfig {
 }
 
 /// The sections `obqac-controller` reads, as declared.
-pub const DAEMON_SECTIONS: [&Keys; 11] = [
+pub const DAEMON_SECTIONS: [&Keys; 12] = [
     &IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,
@@ -134,6 +174,7 @@ pub const DAEMON_SECTIONS: [&Keys; 11] = [
     &RL_KEYS,
     &RECORDER_KEYS,
     &REMOTE_KEYS,
+    &obqac_core::geo::GEOFENCE_KEYS,
 ];
 
 /// `(section, key)` of every declared restart-only key of the daemon's sections.
@@ -173,10 +214,43 @@ pub struct Prepared {
     pub remote: RemoteRules,
     /// Freshness limit of the robot state (the remote block rides on it), ns.
     pub robot_max_age_ns: u64,
+    /// The indexed geofence (None: no fence).
+    pub fence: Option<obqac_core::geo::Fence>,
+    /// The safety net's settings.
+    pub safety: crate::safety::SafetyConfig,
 }
 
 fn ns(s: f64) -> u64 {
     (s * 1e9).round() as u64
+}
+
+/// Refuses a route (an absolutely anchored path) with a reference sample outside the fence minus
+/// the margin, naming the first. A `start_pose` path is placed only at start, so its samples are
+/// not known here; the loop's own check holds it at the fence.
+fn check_route_in_fence(
+    cfg: &DaemonConfig,
+    reference: &Reference,
+    fence: &obqac_core::geo::Fence,
+) -> Result<(), PrepareError> {
+    if cfg.setup.path.anchor != obqac_core::path::Anchor::Absolute {
+        return Ok(());
+    }
+    let last = reference.last_index.min(reference.poses().len().saturating_sub(1));
+    for (index, p) in reference.poses()[..=last].iter().enumerate() {
+        let (east, north) = (p[1], p[2]);
+        if !fence.clear([east, north]) {
+            let (lat_deg, lon_deg, _) = cfg.datum.to_geodetic([east, north, 0.0]);
+            return Err(PrepareError::RouteOutsideFence {
+                index,
+                east,
+                north,
+                lat_deg,
+                lon_deg,
+                margin_m: fence.margin_m(),
+            });
+        }
+    }
+    Ok(())
 }
 
 impl Prepared {
@@ -191,6 +265,19 @@ impl Prepared {
         let preview = controller.preview();
         let reference = cfg.setup.path.reference(c.period_s, preview + 1)?;
         let pose = PoseConfig::new(c, cfg.lever_arm_flu);
+        let fence = obqac_core::geo::fence::from_config(file, &cfg.datum)?;
+        if let Some(f) = &fence {
+            check_route_in_fence(&cfg, &reference, f)?;
+        }
+        let safety = crate::safety::SafetyConfig {
+            max_path_error_m: c.max_path_error_m,
+            min_battery_soc: c.min_battery_soc,
+            warn_battery_soc: c.warn_battery_soc,
+            max_tilt_rad: c.max_tilt_rad,
+            max_jump_m: cfg.max_jump_m,
+            jump_settle_ns: ns(cfg.jump_settle_s),
+            imu_tilt: c.pose_source == obqac_core::setup::PoseSource::GnssImu,
+        };
         let state = StateConfig {
             healthy_before_resume_ns: ns(c.healthy_before_resume_s),
             auto_resume: c.auto_resume,
@@ -211,6 +298,8 @@ impl Prepared {
             state,
             remote: cfg.remote.rules()?,
             robot_max_age_ns: ns(c.robot_max_age_s),
+            fence,
+            safety,
             cfg,
         })
     }

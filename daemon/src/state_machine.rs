@@ -27,7 +27,16 @@ pub const OPERATOR_CAUSES: u32 = ControllerStatus::HOLD_OPERATOR
     | ControllerStatus::HOLD_SHUTDOWN
     | ControllerStatus::HOLD_STALL
     | ControllerStatus::HOLD_REMOTE_PAUSE
-    | ControllerStatus::HOLD_REMOTE_TAKEOVER;
+    | ControllerStatus::HOLD_REMOTE_TAKEOVER
+    | ControllerStatus::HOLD_GEOFENCE
+    | ControllerStatus::HOLD_OFF_PATH
+    | ControllerStatus::HOLD_BATTERY_LOW
+    | ControllerStatus::HOLD_TILT
+    | ControllerStatus::HOLD_ROBOT_MODE;
+
+/// The one safety-net cause that leaves by itself: a GNSS jump, once the fixes have been
+/// consistent for `gps.jump_settle_s` (and nothing else holds).
+pub const SELF_CLEARING_CAUSES: u32 = ControllerStatus::HOLD_GNSS_JUMP;
 
 /// Settings of the state machine.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,6 +70,8 @@ pub struct StateMachine {
     /// Start of the current healthy stretch, ns (None while unhealthy).
     healthy_since_ns: Option<u64>,
     consecutive_misses: u32,
+    /// Safety-net faults that still stand this cycle (a resume or a start is refused).
+    standing: u32,
 }
 
 impl StateMachine {
@@ -73,7 +84,18 @@ impl StateMachine {
             current: INPUT_CAUSES,
             healthy_since_ns: None,
             consecutive_misses: 0,
+            standing: 0,
         }
+    }
+
+    /// Records which safety-net faults still stand this cycle (call with the inputs).
+    pub fn observe_safety(&mut self, standing: u32) {
+        self.standing = standing;
+    }
+
+    /// The safety-net faults that stand.
+    pub fn standing(&self) -> u32 {
+        self.standing
     }
 
     /// Replaces the settings (after a reload); the state is kept.
@@ -106,6 +128,11 @@ impl StateMachine {
 
     fn healthy_long_enough(&self, now_ns: u64) -> bool {
         self.healthy_since_ns.is_some_and(|t| now_ns.saturating_sub(t) >= self.cfg.healthy_before_resume_ns)
+    }
+
+    /// The hold is latched by self-clearing causes only.
+    fn only_self_clearing(&self) -> bool {
+        self.latched & SELF_CLEARING_CAUSES != 0 && self.latched & !SELF_CLEARING_CAUSES == 0
     }
 
     fn enter_hold(&mut self, causes: u32) {
@@ -141,6 +168,8 @@ impl StateMachine {
             (CtlCommand::Start, S::Idle) => {
                 if self.current != 0 {
                     (CtlOutcome::InputsUnhealthy, none)
+                } else if self.standing != 0 {
+                    (CtlOutcome::SafetyFault, none)
                 } else {
                     self.state = S::Tracking;
                     (CtlOutcome::Accepted, Actions { begin: true, resume: false })
@@ -155,6 +184,8 @@ impl StateMachine {
             (CtlCommand::Resume, S::Hold) => {
                 if self.current != 0 {
                     (CtlOutcome::InputsUnhealthy, none)
+                } else if self.standing != 0 {
+                    (CtlOutcome::SafetyFault, none)
                 } else if !self.healthy_long_enough(now_ns) {
                     (CtlOutcome::NotHealthyLongEnough, none)
                 } else {
@@ -190,8 +221,9 @@ impl StateMachine {
                 Actions::default()
             }
             S::Hold
-                if self.cfg.auto_resume
+                if (self.cfg.auto_resume || self.only_self_clearing())
                     && self.current == 0
+                    && self.standing == 0
                     && self.latched & OPERATOR_CAUSES == 0
                     && self.healthy_long_enough(now_ns) =>
             {
@@ -461,6 +493,46 @@ mod tests {
         assert_eq!(m.command(CtlCommand::Status, MS).0, CtlOutcome::Accepted);
         assert_eq!(m.command(CtlCommand::Reload, MS).0, CtlOutcome::Accepted);
         assert_eq!(m, before);
+    }
+
+    #[test]
+    fn a_standing_safety_fault_refuses_resume_and_start_until_it_clears() {
+        for cause in [C::HOLD_GEOFENCE, C::HOLD_BATTERY_LOW, C::HOLD_TILT, C::HOLD_ROBOT_MODE] {
+            let mut m = tracking_at(0);
+            m.observe_safety(cause);
+            m.force_hold(cause);
+            assert_eq!((m.state(), m.causes()), (S::Hold, cause));
+            healthy(&mut m, 1000 * MS);
+            assert_eq!(m.command(CtlCommand::Resume, 1000 * MS).0, CtlOutcome::SafetyFault);
+            m.observe_safety(0);
+            assert_eq!(m.cycle(2000 * MS), Actions::default(), "latched: never by itself");
+            assert_eq!(m.command(CtlCommand::Resume, 2000 * MS).0, CtlOutcome::Accepted);
+            m.command(CtlCommand::Stop, 2000 * MS);
+            m.observe_safety(cause);
+            assert_eq!(m.command(CtlCommand::Start, 2000 * MS).0, CtlOutcome::SafetyFault);
+        }
+    }
+
+    #[test]
+    fn safety_holds_never_auto_resume_but_a_gnss_jump_clears_by_itself_once_settled() {
+        let cfg = StateConfig { healthy_before_resume_ns: 100 * MS, auto_resume: true, overrun_burst: 3 };
+        let mut m = StateMachine::new(cfg);
+        healthy(&mut m, 0);
+        m.command(CtlCommand::Start, 0);
+        m.force_hold(C::HOLD_OFF_PATH);
+        assert_eq!(m.cycle(5000 * MS), Actions::default());
+        assert_eq!(m.state(), S::Hold);
+        let mut m = tracking_at(0);
+        m.observe_safety(C::HOLD_GNSS_JUMP);
+        m.force_hold(C::HOLD_GNSS_JUMP);
+        healthy(&mut m, 10 * MS);
+        assert_eq!(m.cycle(1000 * MS), Actions::default(), "not settled");
+        m.observe_safety(0);
+        assert_eq!(m.cycle(2000 * MS), Actions { begin: false, resume: true });
+        assert_eq!(m.state(), S::Tracking);
+        // a jump with another latched cause waits for the operator
+        m.force_hold(C::HOLD_GNSS_JUMP | C::HOLD_OPERATOR);
+        assert_eq!(m.cycle(9000 * MS), Actions::default());
     }
 
     #[test]

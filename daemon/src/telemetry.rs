@@ -106,6 +106,9 @@ pub struct CycleRecord {
     /// What the remote did since start (zeros in recordings made before it was recorded).
     #[serde(default)]
     pub remote: RemoteRecord,
+    /// Status warning bits (`ControllerStatus::WARN_*`).
+    #[serde(default)]
+    pub warnings: u8,
 }
 
 /// The remote's counters since start and the cause of its last takeover, as in the status
@@ -211,6 +214,13 @@ pub enum Event {
         action: RemoteAction,
         /// For a resume: the outcome, as for `obqac ctl resume`.
         outcome: CtlOutcome,
+    },
+    /// The safety net noticed something (a GNSS jump and its settling, a battery warning).
+    Safety {
+        /// Cycle.
+        cycle: u64,
+        /// What.
+        event: crate::safety::SafetyEvent,
     },
     /// Publishing failed.
     PublishFailed {

@@ -428,8 +428,8 @@ pub struct ControllerStatus {
     pub remote_buttons: u16,
     /// Why the last remote takeover held ([`crate::remote::TakeoverCause`] as a byte; 0: none yet).
     pub remote_last_takeover: u8,
-    /// Padding, always zero.
-    pub _pad2: u8,
+    /// Warning bits, see `ControllerStatus::WARN_*` (no hold).
+    pub warnings: u8,
     /// Pauses from the remote's pause combination since start.
     pub remote_pauses: u32,
     /// Resumes from the remote's resume combination that were accepted.
@@ -472,9 +472,28 @@ impl ControllerStatus {
     /// The operator moved a remote stick beyond `remote.stick_deadband` while tracking, or the
     /// remote block was implausible (any doubt means hold).
     pub const HOLD_REMOTE_TAKEOVER: u32 = 1 << 11;
+    /// The pose came within `geofence.margin_m` of the fence from inside, or is outside it.
+    pub const HOLD_GEOFENCE: u32 = 1 << 12;
+    /// The position error to the reference exceeded `controller.max_path_error_m` (plus the
+    /// start distance before the robot reached the path).
+    pub const HOLD_OFF_PATH: u32 = 1 << 13;
+    /// A GNSS fix jumped more than `gps.max_jump_m` from the position predicted from the
+    /// previous fix; clears after `gps.jump_settle_s` of consistent fixes.
+    pub const HOLD_GNSS_JUMP: u32 = 1 << 14;
+    /// The robot's state of charge is below `controller.min_battery_soc`.
+    pub const HOLD_BATTERY_LOW: u32 = 1 << 15;
+    /// Roll or pitch beyond `controller.max_tilt_rad` (the robot's IMU, or the VN-200).
+    pub const HOLD_TILT: u32 = 1 << 16;
+    /// The robot's reported mode left the walking modes (fell, damped, lying down).
+    pub const HOLD_ROBOT_MODE: u32 = 1 << 17;
+
+    /// Status warning: the state of charge is below `controller.warn_battery_soc`.
+    pub const WARN_BATTERY: u8 = 1 << 0;
+    /// Status warning: the battery check is off (no robot state, or a state of charge of 0 or 255).
+    pub const WARN_BATTERY_UNKNOWN: u8 = 1 << 1;
 
     /// Names of the hold-cause bits, in bit order (for status output and logs).
-    pub const HOLD_CAUSE_NAMES: [(u32, &'static str); 12] = [
+    pub const HOLD_CAUSE_NAMES: [(u32, &'static str); 18] = [
         (Self::HOLD_POSE_STALE, "pose_stale"),
         (Self::HOLD_GNSS_QUALITY, "gnss_quality"),
         (Self::HOLD_ROBOT_LINK, "robot_link"),
@@ -487,6 +506,12 @@ impl ControllerStatus {
         (Self::HOLD_STALL, "stall"),
         (Self::HOLD_REMOTE_PAUSE, "remote_pause"),
         (Self::HOLD_REMOTE_TAKEOVER, "remote_takeover"),
+        (Self::HOLD_GEOFENCE, "geofence"),
+        (Self::HOLD_OFF_PATH, "off_path"),
+        (Self::HOLD_GNSS_JUMP, "gnss_jump"),
+        (Self::HOLD_BATTERY_LOW, "battery_low"),
+        (Self::HOLD_TILT, "tilt"),
+        (Self::HOLD_ROBOT_MODE, "robot_mode"),
     ];
 }
 
@@ -569,6 +594,9 @@ pub enum CtlOutcome {
     UnknownCommand = 4,
     /// The daemon is shutting down.
     ShuttingDown = 5,
+    /// A safety-net fault still stands (geofence, battery, tilt, robot mode, GNSS jump): see the
+    /// hold causes.
+    SafetyFault = 6,
 }
 
 impl CtlOutcome {
@@ -580,6 +608,7 @@ impl CtlOutcome {
             2 => Self::InputsUnhealthy,
             3 => Self::NotHealthyLongEnough,
             5 => Self::ShuttingDown,
+            6 => Self::SafetyFault,
             _ => Self::UnknownCommand,
         }
     }
@@ -595,6 +624,7 @@ impl CtlOutcome {
             }
             Self::UnknownCommand => "rejected: unknown command",
             Self::ShuttingDown => "rejected: the daemon is shutting down",
+            Self::SafetyFault => "rejected: a safety fault still stands (see hold causes)",
         }
     }
 }

@@ -72,6 +72,11 @@ pub struct GpsConfig {
     /// GNSS antenna position in the body frame `[forward, left, up]`, m. The driver publishes the
     /// antenna position; consumers (and the simulated receiver) use this to relate it to the body.
     pub antenna_lever_arm_m: [f64; 3],
+    /// Read by the controller: a fix farther than this from the position predicted from the
+    /// previous fix and the velocity holds (`gnss_jump`), m; 0: off.
+    pub max_jump_m: f64,
+    /// Read by the controller: a `gnss_jump` hold clears after this long of consistent fixes, s.
+    pub jump_settle_s: f64,
     /// Lowest acceptable GGA quality, ranked none < GPS < DGPS/PPS/SBAS < RTK float < RTK fixed:
     /// 4 accepts only RTK fixed, 5 accepts float too, 1 accepts any real fix. 6/7/8 (dead
     /// reckoning, manual, simulation) and 0 are never accepted.
@@ -101,6 +106,8 @@ impl Default for GpsConfig {
             datum_lon_deg: 0.0,
             datum_height_m: 0.0,
             antenna_lever_arm_m: [0.0; 3],
+            max_jump_m: 0.3,
+            jump_settle_s: 2.0,
             min_quality: 4,
             max_correction_age_s: 5.0,
             require_correction_age: false,
@@ -142,6 +149,8 @@ impl Validate for GpsConfig {
         GPS_KEYS.number("datum_lon_deg", self.datum_lon_deg)?;
         GPS_KEYS.number("datum_height_m", self.datum_height_m)?;
         check_lever_arm("gps.antenna_lever_arm_m", self.antenna_lever_arm_m)?;
+        GPS_KEYS.number("max_jump_m", self.max_jump_m)?;
+        GPS_KEYS.number("jump_settle_s", self.jump_settle_s)?;
         if !matches!(self.min_quality, 1..=5 | 9) {
             return Err(ConfigError::invalid(
                 "gps.min_quality",
@@ -337,6 +346,11 @@ pub struct FakeSensorsConfig {
     pub gps_vanish: Vec<[f64; 2]>,
     /// `[[t_start, t_end], ...]`: the IMU pty and link are gone in these windows.
     pub imu_vanish: Vec<[f64; 2]>,
+    /// `[[t_start, t_end], ...]`: the GNSS position is offset by `gps_jump_m` east in these
+    /// windows (a jump at each start and end).
+    pub gps_jump_windows: Vec<[f64; 2]>,
+    /// The offset of `gps_jump_windows`, m.
+    pub gps_jump_m: f64,
     /// Reported correction age, s.
     pub correction_age_s: f64,
     /// Reported reference station id.
@@ -386,6 +400,8 @@ impl Default for FakeSensorsConfig {
             imu_garbage_script: Vec::new(),
             gps_vanish: Vec::new(),
             imu_vanish: Vec::new(),
+            gps_jump_windows: Vec::new(),
+            gps_jump_m: 1.0,
             correction_age_s: 1.0,
             station_id: 1,
             sats: 18,
@@ -449,6 +465,8 @@ impl Validate for FakeSensorsConfig {
         check_windows(&k("imu_garbage_script"), &self.imu_garbage_script)?;
         check_windows(&k("gps_vanish"), &self.gps_vanish)?;
         check_windows(&k("imu_vanish"), &self.imu_vanish)?;
+        check_windows(&k("gps_jump_windows"), &self.gps_jump_windows)?;
+        FAKE_SENSORS_KEYS.number("gps_jump_m", self.gps_jump_m)?;
         FAKE_SENSORS_KEYS.number("correction_age_s", self.correction_age_s)?;
         FAKE_SENSORS_KEYS.integer("station_id", self.station_id as i64)?;
         FAKE_SENSORS_KEYS.integer("sats", self.sats as i64)?;

@@ -73,6 +73,20 @@ pub const GPS_KEYS: Keys = Keys {
             "GNSS antenna position in the body frame [forward, left, up], m",
         ),
         key(
+            "max_jump_m",
+            Some("0.3"),
+            Allowed::closed(0.0, 100.0),
+            Apply::Reload,
+            "Read by obqac-controller: a fix farther than this from the position predicted from the previous fix and the robot's velocity holds with cause \"gnss_jump\", m; 0: off",
+        ),
+        key(
+            "jump_settle_s",
+            Some("2.0"),
+            Allowed::closed(0.0, 60.0),
+            Apply::Reload,
+            "Read by obqac-controller: a \"gnss_jump\" hold clears by itself after this long of consistent fixes (tracking continues from the nearest path point), s",
+        ),
+        key(
             "min_quality",
             Some("4"),
             Allowed::Rule("one of 1, 2, 3, 4, 5, 9"),
@@ -362,6 +376,20 @@ pub const FAKE_SENSORS_KEYS: Keys = Keys {
             Allowed::Rule("[[t_start, t_end], ...], t_start in [0, 1e6], t_end after t_start"),
             Apply::Start,
             "[[t_start, t_end], ...]: the IMU pty and link are gone in these windows",
+        ),
+        key(
+            "gps_jump_windows",
+            Some("[]"),
+            Allowed::Rule("[[t_start, t_end], ...], t_start in [0, 1e6], t_end after t_start"),
+            Apply::Start,
+            "[[t_start, t_end], ...]: the GNSS position is offset by gps_jump_m east in these windows (a fix jump at each start and end)",
+        ),
+        key(
+            "gps_jump_m",
+            Some("1.0"),
+            Allowed::closed(-1000.0, 1000.0),
+            Apply::Start,
+            "The east offset of gps_jump_windows, m",
         ),
         key(
             "correction_age_s",

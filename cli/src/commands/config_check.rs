@@ -127,6 +127,12 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
         "sim" => parsed::<obqac_core::sim::SimConfig>(file, name),
         "recorder" => parsed::<RecorderConfig>(file, name),
         "remote" => parsed::<RemoteConfig>(file, name),
+        "geofence" => also(
+            parsed::<obqac_core::geo::GeofenceConfig>(file, name),
+            obqac_core::geo::site::datum(file).map_err(|e| e.to_string()).and_then(|d| {
+                obqac_core::geo::fence::from_config(file, &d).map(drop).map_err(|e| e.to_string())
+            }),
+        ),
         "bridge" => parsed::<BridgeConfig>(file, name),
         "fake_go1" => parsed::<FakeGo1Config>(file, name),
         // The controller reads the antenna lever arm from [gps] too: check its view as well.
@@ -213,6 +219,7 @@ mod tests {
         ("recorder", "max_file_mb = 64.0"),
         ("live", "rate_hz = 10.0"),
         ("remote", "stick_deadband = 0.4"),
+        ("geofence", "margin_m = 0.5"),
     ];
 
     fn text(typo_in: Option<&str>) -> String {

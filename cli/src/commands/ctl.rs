@@ -6,8 +6,8 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
 use obqac_ipc::{
-    ControllerState, CtlClient, CtlCommand, CtlOutcome, CtlReply, IpcConfig, NEVER, RecorderState,
-    create_node,
+    ControllerState, ControllerStatus, CtlClient, CtlCommand, CtlOutcome, CtlReply, IpcConfig, NEVER,
+    RecorderState, create_node,
 };
 
 use super::{CliError, load_config};
@@ -70,6 +70,18 @@ fn v4(v: &[f64; 4]) -> String {
     format!("theta {:.4}, x {:.4}, y {:.4}, z {:.4}", v[0], v[1], v[2], v[3])
 }
 
+/// Names of the status warning bits, joined by `+` (`none` when clear).
+pub fn warning_names(w: u8) -> String {
+    let mut names = vec![];
+    if w & ControllerStatus::WARN_BATTERY != 0 {
+        names.push("battery_low_warn");
+    }
+    if w & ControllerStatus::WARN_BATTERY_UNKNOWN != 0 {
+        names.push("battery_unknown");
+    }
+    if names.is_empty() { "none".into() } else { names.join("+") }
+}
+
 /// The human-readable status of a reply.
 pub fn status_text(r: &CtlReply) -> String {
     let s = &r.status;
@@ -77,6 +89,7 @@ pub fn status_text(r: &CtlReply) -> String {
     [
         format!("state          {}", ControllerState::from_u8(s.state).name()),
         format!("hold causes    {}", cause_names(s.hold_causes)),
+        format!("warnings       {}", warning_names(s.warnings)),
         format!("pose           {}", v4(&s.pose)),
         format!("reference      {} (k = {}, lap {})", v4(&s.reference), s.ref_index, s.lap),
         format!("errors         position {:.4} m, heading {:.4} rad", s.pos_err_m, s.heading_err_rad),
@@ -164,6 +177,7 @@ fn reply_json(r: &CtlReply) -> serde_json::Value {
         "accepted": r.outcome == CtlOutcome::Accepted as u8,
         "state": ControllerState::from_u8(s.state).name(),
         "hold_causes": cause_names(s.hold_causes),
+        "warnings": warning_names(s.warnings),
         "pose": s.pose.map(|x| if x.is_finite() { Some(x) } else { None }),
         "reference": s.reference.map(|x| if x.is_finite() { Some(x) } else { None }),
         "u": s.u,
@@ -267,8 +281,14 @@ pub fn run(args: &CtlArgs) -> Result<(), CliError> {
         if !args.json {
             eprintln!("{}", status_text(&reply));
         }
+        let standing = if outcome == CtlOutcome::SafetyFault {
+            let safety = reply.status.hold_causes & obqac_daemon::safety::SAFETY_CAUSES;
+            format!(": {}", cause_names(safety))
+        } else {
+            String::new()
+        };
         return Err(CliError::Runtime(anyhow::anyhow!(
-            "{}: {}",
+            "{}: {}{standing}",
             args.verb.command().name(),
             outcome.describe()
         )));

@@ -881,3 +881,36 @@ fn a_bad_route_file_on_sighup_keeps_the_running_route_and_a_moved_datum_is_refus
     }
     let _ = std::fs::remove_dir_all(&routes);
 }
+
+#[test]
+fn a_route_leaving_the_fence_is_refused_at_start_and_on_sighup_the_running_route_is_kept() {
+    // at start: the default lemniscate leaves a 1 m square
+    let small = "[geofence]\npolygon_enu = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]\n";
+    let dir = std::env::temp_dir().join(format!("t_daemon_fence_start_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("obqac.toml");
+    let prefix = format!("t_daemon_fence_start_{}", std::process::id());
+    std::fs::write(&config, base_config(&prefix, &dir, small)).unwrap();
+    let out = Command::new(obqac::stack::test_binary("obqac-controller"))
+        .arg("--config")
+        .arg(&config)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "started with a route outside the fence");
+    assert!(err.contains("outside the geofence"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // on SIGHUP: refused, the running route and generation kept
+    let big = "[geofence]\npolygon_enu = [[-50, -50], [50, -50], [50, 50], [-50, 50]]\n";
+    let d = Daemon::start("fence_sighup", big);
+    d.rewrite(small);
+    d.signal(libc::SIGHUP);
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while d.ctl(CtlCommand::Status).reload_failures < 1 {
+        assert!(Instant::now() < deadline, "{}", d.log());
+    }
+    assert_eq!(d.ctl(CtlCommand::Status).config_generation, 1);
+    assert!(d.log().contains("outside the geofence"), "{}", d.log());
+}

@@ -237,3 +237,59 @@ fn route_start_puts_the_datum_on_the_first_point_and_sim_and_compare_run_on_it()
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("obqac"), "{out}");
 }
+
+/// A GeoJSON Polygon of ENU points about [`DATUM`] (`holes` as further rings).
+fn polygon_of(rings: &[&[[f64; 2]]]) -> String {
+    let ring = |r: &[[f64; 2]]| {
+        let mut v: Vec<String> = r
+            .iter()
+            .map(|p| {
+                let (lat, lon, _) = DATUM.to_geodetic([p[0], p[1], 0.0]);
+                format!("[{lon:.10}, {lat:.10}]")
+            })
+            .collect();
+        v.push(v[0].clone());
+        format!("[{}]", v.join(", "))
+    };
+    let rings: Vec<String> = rings.iter().map(|r| ring(r)).collect();
+    format!(r#"{{"type": "Polygon", "coordinates": [{}]}}"#, rings.join(", "))
+}
+
+#[test]
+fn config_check_refuses_a_route_leaving_the_fence_naming_its_first_point_outside() {
+    let dir = Dir::new("fence_route");
+    let route = dir.file("r.geojson", &geojson_of(&[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]));
+    let big = [[-20.0, -20.0], [20.0, -20.0], [20.0, 20.0], [-20.0, 20.0]];
+    let fence = dir.file("big.geojson", &polygon_of(&[&big]));
+    let ok = geo_config(&dir, &route, &format!("[geofence]\nfile = {:?}\n", s(&fence)));
+    let (code, out, err) = obqac(&["config", "check", s(&ok)]);
+    assert_eq!(code, 0, "{out}{err}");
+    // the fence ends at x = 5 m: the route leaves it on its first leg
+    let small = [[-2.0, -2.0], [5.0, -2.0], [5.0, 12.0], [-2.0, 12.0]];
+    let fence = dir.file("small.geojson", &polygon_of(&[&small]));
+    let bad = geo_config(&dir, &route, &format!("[geofence]\nfile = {:?}\nmargin_m = 0.5\n", s(&fence)));
+    let (code, _, err) = obqac(&["config", "check", s(&bad)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("outside the geofence") && err.contains("reference point"), "{err}");
+    assert!(err.contains("lat 47.") && err.contains("lon 8.5"), "{err}");
+    // the same in ENU keys
+    let enu = geo_config(&dir, &route, "[geofence]\npolygon_enu = [[-2, -2], [5, -2], [5, 12], [-2, 12]]\n");
+    let (code, _, err) = obqac(&["config", "check", s(&enu)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("outside the geofence"), "{err}");
+    // holes, self-intersections and both sources are refused with the key
+    let hole = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0]];
+    let holed = dir.file("holed.geojson", &polygon_of(&[&big, &hole]));
+    let c = geo_config(&dir, &route, &format!("[geofence]\nfile = {:?}\n", s(&holed)));
+    let (code, _, err) = obqac(&["config", "check", s(&c)]);
+    assert!(code == 2 && err.contains("geofence.file") && err.contains("hole"), "{err}");
+    let c = geo_config(&dir, &route, "[geofence]\npolygon_enu = [[0, 0], [30, 30], [30, 0], [0, 30]]\n");
+    let (code, _, err) = obqac(&["config", "check", s(&c)]);
+    assert!(code == 2 && err.contains("intersects itself"), "{err}");
+    let c = geo_config(&dir, &route, "[geofence]\nmargin_m = -1\n");
+    let (code, _, err) = obqac(&["config", "check", s(&c)]);
+    assert!(code == 2 && err.contains("geofence.margin_m"), "{err}");
+    let c = geo_config(&dir, &route, "[geofence]\nmargin = 1\n");
+    let (code, _, err) = obqac(&["config", "check", s(&c)]);
+    assert!(code == 2 && err.contains("margin"), "unknown key: {err}");
+}

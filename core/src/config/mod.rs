@@ -32,6 +32,7 @@ pub const SECTIONS: &[&str] = &[
     "recorder",
     "live",
     "remote",
+    "geofence",
 ];
 
 /// Where the installed stack keeps its configuration.

@@ -8,6 +8,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod fence;
 mod geojson;
 mod polygon;
 mod route;
@@ -18,6 +19,7 @@ use std::path::Path;
 
 use map_3d::Ellipsoid;
 
+pub use fence::{Fence, FenceError, GEOFENCE_KEYS, GeofenceConfig};
 pub use polygon::{GeoPolygon, MAX_POLYGON_VERTICES, load_polygon, parse_polygon};
 pub use route::{GeoRoute, MAX_ROUTE_POINTS, load_route, parse_route};
 pub use write::{to_geojson, to_gpx, to_kml};

@@ -25,6 +25,7 @@ use obqac_ipc::{
 use super::pose::{self, Inputs, Pose};
 use super::prepared::Prepared;
 use super::remote::RemoteWatch;
+use super::safety::{SafetyEvent, SafetyInputs, SafetyWatch};
 use super::state_machine::{Actions, StateMachine};
 use super::telemetry::{CycleRecord, Event, Histogram, RemoteAction, RemoteRecord, Shared, flags};
 use obqac_core::model::{Control, State};
@@ -72,6 +73,13 @@ pub struct Engine {
     remote_counts: RemoteCounts,
     /// The newest robot state is fresh (its power and remote block count).
     robot_fresh: bool,
+    /// The safety net's cycle-to-cycle state.
+    safety: SafetyWatch,
+    /// Status warning bits of this cycle.
+    warnings: u8,
+    /// Holds each safety-net cause latched since start (in `HOLD_CAUSE_NAMES` order from
+    /// `geofence`).
+    safety_trips: [u32; 6],
 }
 
 /// What the remote did since start (in the status).
@@ -132,7 +140,69 @@ impl Engine {
             remote: RemoteWatch::default(),
             remote_counts: RemoteCounts::default(),
             robot_fresh: false,
+            safety: SafetyWatch::default(),
+            warnings: 0,
+            safety_trips: [0; 6],
         }
+    }
+
+    /// How many times each safety-net cause held since start (geofence, off_path, gnss_jump,
+    /// battery_low, tilt, robot_mode).
+    pub fn safety_trips(&self) -> [u32; 6] {
+        self.safety_trips
+    }
+
+    /// The safety-net checks that need no reference, before the operator's commands: the
+    /// faults that stand, the warnings, and a hold in this cycle for a new fault while tracking.
+    fn safety_cycle(&mut self, now_ns: u64) {
+        let p = &*self.prepared;
+        let imu_fresh =
+            |s: &&obqac_ipc::ImuSample| obqac_ipc::age_ns(s.t_rx_ns, now_ns) <= p.pose.imu_max_age_ns;
+        let inputs = SafetyInputs {
+            now_ns,
+            q: self.pose.q,
+            tracking: self.sm.state() == ControllerState::Tracking,
+            robot: self.inputs.robot.as_ref().filter(|_| self.robot_fresh),
+            imu: self.inputs.imu.as_ref().filter(imu_fresh),
+            gnss: self.inputs.gnss.as_ref(),
+            u_prev: self.u_prev.into(),
+        };
+        let mut events: [Option<SafetyEvent>; 4] = [None; 4];
+        let mut n = 0;
+        let verdict = self.safety.check(&p.safety, p.fence.as_ref(), &inputs, |e| {
+            if let Some(slot) = events.get_mut(n) {
+                *slot = Some(e);
+                n += 1;
+            }
+        });
+        for event in events.into_iter().flatten() {
+            self.event(Event::Safety { cycle: self.cycle, event });
+        }
+        self.sm.observe_safety(verdict.standing);
+        self.warnings = verdict.warnings;
+        if verdict.trip != 0 {
+            self.trip(verdict.trip);
+        }
+    }
+
+    /// Latches safety-net causes (tracking only). After an off-path hold or a GNSS jump the
+    /// resume continues from the path's reference nearest the robot, as after a path reload.
+    fn trip(&mut self, causes: u32) {
+        let before = self.sm.state();
+        if before != ControllerState::Tracking {
+            return;
+        }
+        if causes & (ControllerStatus::HOLD_OFF_PATH | ControllerStatus::HOLD_GNSS_JUMP) != 0 {
+            let lap = self.prepared.reference.lap(self.k);
+            self.remap_lap.get_or_insert(lap);
+        }
+        for (i, (bit, _)) in ControllerStatus::HOLD_CAUSE_NAMES[12..].iter().enumerate() {
+            if causes & bit != 0 {
+                self.safety_trips[i] = self.safety_trips[i].saturating_add(1);
+            }
+        }
+        self.sm.force_hold(causes);
+        self.note_state_change(before);
     }
 
     /// The configuration in use.
@@ -205,6 +275,7 @@ impl Engine {
         self.robot_fresh = self.inputs.robot.is_some_and(|r| {
             r.link_lost == 0 && obqac_ipc::age_ns(r.t_rx_ns, t_wake_ns) <= self.prepared.robot_max_age_ns
         });
+        self.safety_cycle(t_wake_ns);
         self.remote_cycle(t_wake_ns);
     }
 
@@ -275,6 +346,7 @@ impl Engine {
             self.k = resume_index(&p.reference, self.anchor.as_ref(), lap, &self.pose.q);
         }
         if a.begin || a.resume {
+            self.safety.rearm();
             self.prepared.controller.reset();
             self.u_prev = Control::zeros();
             self.pending_flags |= if a.begin { 0 } else { flags::RESUME };
@@ -340,6 +412,11 @@ impl Engine {
         }
     }
 
+    /// The reference is placed: a `start_pose` path has its anchor.
+    fn anchor_known(&self) -> bool {
+        self.anchor.is_some() || self.prepared.cfg.setup.path.anchor == Anchor::Absolute
+    }
+
     /// Requests shutdown: from now on every command is a hold.
     pub fn request_stop(&mut self) {
         if !self.stopping {
@@ -385,6 +462,13 @@ impl Engine {
         anchored_window(&p.reference, self.anchor.as_ref(), k, p.preview, &mut p.window);
         let p_k = p.window[0];
         let p_next = p.window.get(1).copied().unwrap_or(p_k);
+        if self.sm.state() == ControllerState::Tracking
+            && self.anchor_known()
+            && self.safety.off_path(&self.prepared.safety, self.pose.q, p_k.into())
+        {
+            self.trip(ControllerStatus::HOLD_OFF_PATH);
+        }
+        let p = &mut *self.prepared;
         let tracking = self.sm.state() == ControllerState::Tracking;
         let step = if tracking && !late {
             let s = step::step(p, State::from(self.pose.q), self.u_prev, &clock);

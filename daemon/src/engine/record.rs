@@ -109,6 +109,7 @@ impl Engine {
             power_w: robot.map_or(f64::NAN, |r| r.battery_power_w()),
             remote_buttons: robot.map_or(0, |r| r.remote_buttons),
             remote: self.remote_counts.record(),
+            warnings: self.warnings,
         }
     }
 }

@@ -55,7 +55,7 @@ pub(super) fn status(r: &CycleRecord, p_k: &State, lap: u32) -> ControllerStatus
         power_w: r.power_w,
         remote_buttons: r.remote_buttons,
         remote_last_takeover: r.remote.last_takeover,
-        _pad2: 0,
+        warnings: r.warnings,
         remote_pauses: r.remote.pauses,
         remote_resumes: r.remote.resumes,
         remote_takeovers: r.remote.takeovers,

@@ -180,7 +180,10 @@ impl FakeSensors {
         if self.rng.r#gen::<f64>() < self.cfg.gps_dropout_prob {
             return;
         }
-        let ant = antenna_position(truth.q, self.lever_arm);
+        let mut ant = antenna_position(truth.q, self.lever_arm);
+        if in_windows(&self.cfg.gps_jump_windows, t_s) {
+            ant[0] += self.cfg.gps_jump_m;
+        }
         let n = self.cfg.gps_noise_m;
         let noisy = [
             ant[0] + normal(n[0]).sample(&mut self.rng),

@@ -9,5 +9,6 @@ mod field_routes;
 mod layout;
 mod live_view;
 mod remote;
+mod safety_net;
 mod soak;
 mod tracking;

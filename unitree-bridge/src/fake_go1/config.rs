@@ -76,6 +76,38 @@ pub struct FakeGo1Config {
     pub initial_soc_pct: f64,
     /// Seed of the fault-injection random numbers.
     pub seed: i64,
+    /// `[[t_start, t_end], ...]` s after start: the state of charge reads `battery_low_soc`.
+    pub battery_low_windows: Vec<[f64; 2]>,
+    /// The state of charge of `battery_low_windows`, percent (0..255 as the byte carries it).
+    pub battery_low_soc: u8,
+    /// `[[t_start, t_end], ...]` s after start: the IMU pitch reads `tilt_rad`.
+    pub tilt_windows: Vec<[f64; 2]>,
+    /// The pitch of `tilt_windows`, rad.
+    pub tilt_rad: f64,
+    /// `[[t_start, t_end], ...]` s after start: the reported mode is `fault_mode`.
+    pub mode_windows: Vec<[f64; 2]>,
+    /// The mode of `mode_windows` (7: damping, 5: stand down).
+    pub fault_mode: u8,
+}
+
+/// Checks `[[t_start, t_end], ...]` windows: start in [0, 1e6], end after start.
+fn check_windows(key: &str, w: &[[f64; 2]]) -> Result<(), ConfigError> {
+    for (i, [a, b]) in w.iter().enumerate() {
+        check_range(&format!("{key}[{i}][0]"), *a, 0.0, 1e6)?;
+        if !(b.is_finite() && b > a) {
+            return Err(ConfigError::invalid(
+                format!("{key}[{i}][1]"),
+                b,
+                "must be a finite time after the start",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `t` lies in one of the windows.
+pub fn in_windows(windows: &[[f64; 2]], t: f64) -> bool {
+    windows.iter().any(|[a, b]| t >= *a && t < *b)
 }
 
 impl Default for FakeGo1Config {
@@ -97,6 +129,12 @@ impl Default for FakeGo1Config {
             command_loss_timeout_s: 0.5,
             initial_soc_pct: 90.0,
             seed: 1,
+            battery_low_windows: Vec::new(),
+            battery_low_soc: 10,
+            tilt_windows: Vec::new(),
+            tilt_rad: 0.8,
+            mode_windows: Vec::new(),
+            fault_mode: 7,
         }
     }
 }
@@ -119,6 +157,12 @@ impl Validate for FakeGo1Config {
         FAKE_GO1_KEYS.number("command_loss_timeout_s", self.command_loss_timeout_s)?;
         FAKE_GO1_KEYS.number("initial_soc_pct", self.initial_soc_pct)?;
         check_int("fake_go1.seed", self.seed, 0, i64::MAX)?;
+        check_windows("fake_go1.battery_low_windows", &self.battery_low_windows)?;
+        FAKE_GO1_KEYS.integer("battery_low_soc", self.battery_low_soc as i64)?;
+        check_windows("fake_go1.tilt_windows", &self.tilt_windows)?;
+        FAKE_GO1_KEYS.number("tilt_rad", self.tilt_rad)?;
+        check_windows("fake_go1.mode_windows", &self.mode_windows)?;
+        FAKE_GO1_KEYS.integer("fault_mode", self.fault_mode as i64)?;
         Ok(())
     }
 }

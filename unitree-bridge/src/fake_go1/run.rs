@@ -276,6 +276,21 @@ impl<'a> FakeGo1<'a> {
         }
     }
 
+    /// The scripted faults of `[fake_go1]` in force at this tick (time since start).
+    fn scripted_faults(&mut self) {
+        use super::config::in_windows;
+        let t_s = self.tick as f64 * self.period as f64 * 1e-9;
+        if in_windows(&self.cfg.battery_low_windows, t_s) {
+            self.state.bms.soc = self.cfg.battery_low_soc;
+        }
+        if in_windows(&self.cfg.tilt_windows, t_s) {
+            self.state.imu.rpy[1] = self.cfg.tilt_rad as f32;
+        }
+        if in_windows(&self.cfg.mode_windows, t_s) {
+            self.state.mode = self.cfg.fault_mode;
+        }
+    }
+
     /// Queues a HighState for `to` (after the newest remote input), corrupted or lost on request.
     fn reply(&mut self, now: u64, to: SocketAddr, mode: u8, cmd: Option<&HighCmd>) {
         if let Ok(Some(r)) = self.remote_sub.latest() {
@@ -285,6 +300,7 @@ impl<'a> FakeGo1<'a> {
             self.remote = r;
         }
         fill_state(&mut self.state, &self.body, &self.battery, mode, cmd);
+        self.scripted_faults();
         self.state.wireless_remote = remote_block(&self.remote, &mut self.rng);
         let mut bytes = self.state.encode(self.cfg.reply_crc.wire());
         if self.cfg.corrupt_crc_rate > 0.0 && self.rng.r#gen::<f64>() < self.cfg.corrupt_crc_rate {

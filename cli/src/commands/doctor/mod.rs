@@ -155,12 +155,40 @@ fn ipc_check(file: &ConfigFile) -> Check {
     }
 }
 
+/// The safety net as configured (the controller's view of the file).
+fn safety_check(file: &ConfigFile) -> Check {
+    let p = match obqac_daemon::prepared::Prepared::from_file(file, None) {
+        Ok(p) => p,
+        Err(e) => return Check::fail("safety net", e.to_string(), "correct the key named"),
+    };
+    let s = p.safety;
+    let fence = p.fence.as_ref().map_or("off (no [geofence])".to_string(), |f| {
+        format!("{} vertices, margin {} m", f.vertices().len(), f.margin_m())
+    });
+    let off = |v: f64, unit: &str| if v > 0.0 { format!("{v} {unit}") } else { "off".to_string() };
+    let text = format!(
+        "geofence {fence}; max_path_error_m {}; gps.max_jump_m {}, jump_settle_s {} s; battery min {}% warn {}%; max_tilt_rad {}",
+        off(s.max_path_error_m, "m"),
+        off(s.max_jump_m, "m"),
+        s.jump_settle_ns as f64 * 1e-9,
+        s.min_battery_soc,
+        s.warn_battery_soc,
+        s.max_tilt_rad,
+    );
+    if p.fence.is_none() {
+        Check::warn("safety net", text, "set [geofence] file or polygon_enu for field work")
+    } else {
+        Check::ok("safety net", text)
+    }
+}
+
 /// Every check in order.
 pub fn checks(args: &DoctorArgs) -> Vec<Check> {
     let timeout = Duration::from_secs_f64(args.timeout_s);
     let (config, file) = config_check(&args.config);
     let mut out = vec![config];
     let Some(file) = file else { return out };
+    out.push(safety_check(&file));
     let users = Users { flag: args.service_user.as_deref(), units_dir: &args.units_dir };
     out.extend(robot::checks(&file, timeout));
     out.extend(serial::checks(&file, timeout, &users));

@@ -1,0 +1,159 @@
+//! The field safety net through the whole stack: each fault scripted in the fake Go1 or the
+//! simulated sensors, the robot's true velocity zero within two control periods of the hold, the
+//! cause named in the status, resume refused while the fault stands and accepted after it clears.
+
+use crate::common;
+
+use std::time::Duration;
+
+use crate::common::Hil;
+use obqac_core::sim::Scenario;
+use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, CtlOutcome};
+
+/// No actuator lag: the fake robot's true velocity is its commanded velocity.
+const NO_LAG: &str = "[fake_go1]\nvelocity_tau_s = 0.0\n";
+/// The controller's period in these tests, ns.
+const PERIOD_NS: u64 = 50_000_000;
+
+fn launch(name: &str, extra: &str) -> Hil {
+    let mut h = common::launch(name, Scenario::FieldCircle, &[NO_LAG, extra], 5);
+    h.start_tracking();
+    h.wait_for(Duration::from_secs(10), "the robot walking", |o| {
+        o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
+    });
+    h
+}
+
+/// Waits for a hold with `cause`; asserts that the robot stands still within two control periods
+/// (plus the bridge's send period and one physics step) of the cycle that held.
+fn hold_with(h: &mut Hil, cause: u32, timeout: Duration) -> ControllerStatus {
+    h.wait_for(timeout, "a hold with the cause", |o| {
+        o.last_status().is_some_and(|s| {
+            ControllerState::from_u8(s.state) == ControllerState::Hold && s.hold_causes & cause != 0
+        })
+    });
+    let s =
+        *h.obs.statuses.iter().find(|s| s.hold_causes & cause != 0).unwrap_or(h.obs.last_status().unwrap());
+    h.wait_for(Duration::from_secs(1), "the robot to stand still", |o| {
+        o.truth().is_some_and(|t| t.t_ns > s.t_ns && t.u_true.iter().all(|v| v.abs() < 1e-9))
+    });
+    let t = h.obs.truth().unwrap();
+    let dt = t.t_ns.saturating_sub(s.t_ns);
+    assert!(dt <= 2 * PERIOD_NS + 6_000_000, "robot still moving {} ms after the hold", dt / 1_000_000);
+    let reply = h.obs.ctl(CtlCommand::Status).expect("the controller answers");
+    assert_ne!(
+        reply.status.hold_causes & cause,
+        0,
+        "ctl status names the cause: {:#x}",
+        reply.status.hold_causes
+    );
+    s
+}
+
+fn resume_refused(h: &mut Hil) {
+    let r = h.obs.ctl(CtlCommand::Resume).expect("the controller answers");
+    assert_eq!(CtlOutcome::from_u8(r.outcome), CtlOutcome::SafetyFault, "resume while the fault stands");
+    h.run_for(Duration::from_millis(200));
+    assert_eq!(h.state(), Some(ControllerState::Hold));
+}
+
+fn resume_accepted(h: &mut Hil) {
+    h.ctl_until_accepted(CtlCommand::Resume, Duration::from_secs(15));
+    h.wait_for(Duration::from_secs(2), "tracking again", |o| {
+        o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) == ControllerState::Tracking)
+    });
+}
+
+fn finish(mut h: Hil) {
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
+}
+
+#[test]
+fn leaving_the_geofence_holds_and_resume_waits_until_the_robot_is_back_inside() {
+    let _x = common::exclusive();
+    // the fix moves 60 m east from 12 s to 16 s of the sensors' script: outside the fence
+    let mut h = launch(
+        "geofence",
+        "[geofence]\npolygon_enu = [[-30.0, -30.0], [30.0, -30.0], [30.0, 30.0], [-30.0, 30.0]]\n\
+         [gps]\nmax_jump_m = 0.0\n[fake_sensors]\ngps_jump_windows = [[12.0, 16.0]]\ngps_jump_m = 60.0\n",
+    );
+    hold_with(&mut h, ControllerStatus::HOLD_GEOFENCE, Duration::from_secs(20));
+    resume_refused(&mut h);
+    h.wait_for(Duration::from_secs(8), "the pose back inside", |o| {
+        o.last_status().is_some_and(|s| s.pose[1].abs() < 20.0)
+    });
+    resume_accepted(&mut h);
+    finish(h);
+}
+
+#[test]
+fn an_off_path_error_holds_until_an_operator_resume_from_the_nearest_point() {
+    let _x = common::exclusive();
+    let mut h = launch(
+        "off_path",
+        "[controller]\nmax_path_error_m = 1.0\n[gps]\nmax_jump_m = 0.0\n\
+         [fake_sensors]\ngps_jump_windows = [[12.0, 13.0]]\ngps_jump_m = 1.6\n",
+    );
+    hold_with(&mut h, ControllerStatus::HOLD_OFF_PATH, Duration::from_secs(20));
+    h.run_for(Duration::from_secs(2));
+    assert_eq!(h.state(), Some(ControllerState::Hold), "off_path is latched");
+    resume_accepted(&mut h);
+    finish(h);
+}
+
+#[test]
+fn a_low_battery_holds_and_resume_is_refused_while_it_stays_low() {
+    let _x = common::exclusive();
+    let mut h = launch("battery", "[fake_go1]\nbattery_low_windows = [[12.0, 15.0]]\nbattery_low_soc = 10\n");
+    hold_with(&mut h, ControllerStatus::HOLD_BATTERY_LOW, Duration::from_secs(20));
+    resume_refused(&mut h);
+    h.wait_for(Duration::from_secs(6), "the charge back", |o| {
+        o.robot_state.is_some_and(|r| r.battery_soc > 15)
+    });
+    resume_accepted(&mut h);
+    finish(h);
+}
+
+#[test]
+fn a_tilted_robot_holds_until_it_is_upright() {
+    let _x = common::exclusive();
+    let mut h = launch("tilt", "[fake_go1]\ntilt_windows = [[12.0, 15.0]]\ntilt_rad = 0.8\n");
+    hold_with(&mut h, ControllerStatus::HOLD_TILT, Duration::from_secs(20));
+    resume_refused(&mut h);
+    h.wait_for(Duration::from_secs(6), "upright", |o| {
+        o.robot_state.is_some_and(|r| r.imu_rpy[1].abs() < 0.1)
+    });
+    resume_accepted(&mut h);
+    finish(h);
+}
+
+#[test]
+fn a_robot_leaving_the_walking_modes_holds_until_it_walks_again() {
+    let _x = common::exclusive();
+    let mut h = launch("robot_mode", "[fake_go1]\nmode_windows = [[12.0, 15.0]]\nfault_mode = 7\n");
+    hold_with(&mut h, ControllerStatus::HOLD_ROBOT_MODE, Duration::from_secs(20));
+    resume_refused(&mut h);
+    h.wait_for(Duration::from_secs(6), "a walking mode", |o| o.robot_state.is_some_and(|r| r.mode != 7));
+    resume_accepted(&mut h);
+    finish(h);
+}
+
+#[test]
+fn a_gnss_jump_holds_and_clears_by_itself_once_the_fixes_settle() {
+    let _x = common::exclusive();
+    let mut h = launch(
+        "gnss_jump",
+        "[gps]\nmax_jump_m = 0.3\njump_settle_s = 2.0\n[controller]\nmax_path_error_m = 0.0\n\
+         [fake_sensors]\ngps_jump_windows = [[12.0, 60.0]]\ngps_jump_m = 0.8\n",
+    );
+    let s = hold_with(&mut h, ControllerStatus::HOLD_GNSS_JUMP, Duration::from_secs(20));
+    resume_refused(&mut h);
+    h.wait_for(Duration::from_secs(4), "tracking again by itself", |o| {
+        o.last_status().is_some_and(|x| ControllerState::from_u8(x.state) == ControllerState::Tracking)
+    });
+    let back = *h.obs.last_status().unwrap();
+    let settled_s = (back.t_ns - s.t_ns) as f64 * 1e-9;
+    assert!(settled_s >= 1.9, "cleared after {settled_s} s, before gps.jump_settle_s");
+    finish(h);
+}
