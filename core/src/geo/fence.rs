@@ -420,6 +420,52 @@ mod tests {
             assert_eq!((f.contains(p), f.near_edge(p)), (inside, near), "{p:?}");
         }
     }
+
+    /// A random simple polygon: star-shaped about the origin (sorted distinct angles, random
+    /// radii), 3 to 60 vertices.
+    fn star_polygon() -> impl proptest::strategy::Strategy<Value = Vec<[f64; 2]>> {
+        use proptest::prelude::*;
+        proptest::collection::vec((0.0..1.0f64, 1.0..50.0f64), 3..60).prop_filter_map(
+            "distinct angles",
+            |mut v| {
+                v.sort_by(|a, b| a.0.total_cmp(&b.0));
+                v.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-3);
+                (v.len() >= 3).then(|| {
+                    v.iter()
+                        .map(|(a, r)| {
+                            let t = a * std::f64::consts::TAU;
+                            [r * t.cos(), r * t.sin()]
+                        })
+                        .collect()
+                })
+            },
+        )
+    }
+
+    proptest::proptest! {
+        /// The crossing-number test over the y-slabs agrees with the `geo` crate's on random
+        /// simple polygons and points (points within 1e-6 m of an edge are skipped: on the
+        /// boundary either answer is right).
+        #[test]
+        fn point_in_polygon_agrees_with_the_geo_crate(
+            poly in star_polygon(),
+            points in proptest::collection::vec((-60.0..60.0f64, -60.0..60.0f64), 50),
+        ) {
+            use geo::Contains;
+            let Ok(f) = Fence::new(&poly, 0.0) else { return Ok(()) };
+            let ring: Vec<geo::Coord<f64>> = poly.iter().map(|p| geo::coord! { x: p[0], y: p[1] }).collect();
+            let g = geo::Polygon::new(geo::LineString::new(ring), vec![]);
+            for (x, y) in points {
+                let near = (0..poly.len()).any(|i| {
+                    let (a, b) = edge(&poly, i);
+                    dist2_to_segment([x, y], a, b) < 1e-12
+                });
+                if !near {
+                    proptest::prop_assert_eq!(f.contains([x, y]), g.contains(&geo::Point::new(x, y)), "({}, {})", x, y);
+                }
+            }
+        }
+    }
 }
 
 /// `[geofence]`: where the robot may go. No `file` and no `polygon_enu`: no fence.

@@ -301,3 +301,63 @@ fn engine_cycles_allocate_nothing(kind: &str) {
     assert_eq!(retired.unwrap().generation, 1);
     assert_eq!(engine.state(), ControllerState::Idle);
 }
+
+/// The safety net's checks, trips, events and refusals in the loop: a fence, a low battery
+/// warning, a tilt that holds and a refused resume while it stands.
+#[test]
+fn the_safety_net_checks_allocate_nothing() {
+    use obqac_daemon::engine::Engine;
+    use obqac_daemon::telemetry::Telemetry;
+    use obqac_ipc::CtlRequest;
+
+    let text = "[controller]\npose_source = \"odometry\"\nhealthy_before_resume_s = 0.0\nmax_path_error_m = 0.0\n\
+                [path]\nanchor = \"start_pose\"\n\
+                [geofence]\npolygon_enu = [[-50, -50], [50, -50], [50, 50], [-50, 50]]\n";
+    let shared = Shared::default();
+    let (mut tx, mut rx) = telemetry::channel(telemetry::QUEUE_CAPACITY);
+    let mut engine = Engine::new(prepared(text, 1));
+    let t0 = mono_ns();
+    for i in 0..300u64 {
+        let now = t0 + i * 50_000_000;
+        let tilted = (100..120).contains(&i);
+        let robot = RobotState {
+            t_rx_ns: now,
+            seq: i,
+            odom_position: [0.001 * i as f64, 0.0, 0.0],
+            imu_rpy: [0.0, if tilted { 0.9 } else { 0.0 }, 0.0],
+            body_height: 0.3,
+            battery_soc: 20,
+            mode: 2,
+            ..RobotState::default()
+        };
+        let (_, n) = counted(|| {
+            engine.inputs.robot = Some(robot);
+            engine.begin_cycle(now);
+            let cmd = match i {
+                10 => Some(CtlCommand::Start),
+                110 | 130 => Some(CtlCommand::Resume),
+                _ => None,
+            };
+            if let Some(c) = cmd {
+                let _ = engine.handle_request(
+                    &CtlRequest { seq: i, command: c as u8, _pad: [0; 7] },
+                    now,
+                    &shared,
+                );
+            }
+            let out = engine.end_cycle(now, now, mono_ns);
+            tx.push(Telemetry::Cycle(out.record), &shared);
+            engine.drain_events(|e| tx.push(Telemetry::Event(e), &shared));
+            out.command
+        });
+        assert_eq!(n, 0, "cycle {i} allocated (state {:?})", engine.state());
+        while rx.pop().is_ok() {}
+        if i == 115 {
+            assert_eq!(engine.state(), ControllerState::Hold, "tilt holds, resume refused while tilted");
+        }
+        if i == 200 {
+            assert_eq!(engine.state(), ControllerState::Tracking, "resumed once upright");
+        }
+    }
+    assert_eq!(engine.safety_trips()[4], 1, "one tilt hold");
+}
