@@ -292,12 +292,18 @@ impl Supervisor {
         if !matches!(e, Event::Deadline { .. }) || self.deadline_log_due() {
             event_log::log(&entry);
         }
-        if let Event::State { to, .. } = e {
+        if let Event::State { to, causes, .. } = e {
             let recorder = match &self.recorder_stopped {
                 Some(why) => format!("; recording stopped: {why}"),
                 None => String::new(),
             };
-            self.sd.status(&format!("{} (generation {}){recorder}", to.name(), self.generation));
+            let held = matches!(to, obqac_ipc::ControllerState::Hold | obqac_ipc::ControllerState::Fault);
+            let causes = if held {
+                format!("; hold causes: {}", event_log::cause_names(causes))
+            } else {
+                String::new()
+            };
+            self.sd.status(&format!("{} (generation {}){causes}{recorder}", to.name(), self.generation));
         }
         if let Some(rec) = self.recorder.as_mut() {
             let record = EventRecord { cycle: entry.cycle, kind: entry.kind.into(), text: entry.text };
