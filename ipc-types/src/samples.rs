@@ -687,6 +687,10 @@ pub struct CtlReply {
     pub cpu_latency_us: i32,
     /// Padding, always zero.
     pub _pad4: u32,
+    /// Safety-net trips since the controller started, one per cause in the order of
+    /// `ControllerStatus::HOLD_CAUSE_NAMES[12..]` (geofence, off_path, gnss_jump, battery_low,
+    /// tilt, robot_mode).
+    pub safety_trips: [u32; 6],
 }
 
 impl CtlReply {

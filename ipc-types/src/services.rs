@@ -23,7 +23,7 @@ use crate::samples::{
 
 /// Version of the sample layouts; it is part of every service name, so processes of different
 /// versions never connect.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// The iceoryx2 service flavour every process uses (inter-process shared memory, ports not `Send`).
 pub type Svc = ipc::Service;

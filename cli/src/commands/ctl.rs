@@ -122,8 +122,19 @@ pub fn status_text(r: &CtlReply) -> String {
         format!("cpu latency    {}", cpu_latency_text(r)),
         format!("power          {}", power_text(s.power_w)),
         format!("remote         {}", remote_text(s)),
+        format!("safety trips   {}", safety_trips_text(r)),
     ]
     .join("\n")
+}
+
+/// The safety-net causes with their trip counts since the controller started.
+fn safety_trips(r: &CtlReply) -> impl Iterator<Item = (&'static str, u32)> + '_ {
+    ControllerStatus::HOLD_CAUSE_NAMES[12..].iter().zip(r.safety_trips).map(|((_, name), n)| (*name, n))
+}
+
+/// "geofence 0, off_path 1, ...".
+fn safety_trips_text(r: &CtlReply) -> String {
+    safety_trips(r).map(|(name, n)| format!("{name} {n}")).collect::<Vec<_>>().join(", ")
 }
 
 /// The robot's electrical power in words: "123.4 W" or "unknown (no fresh robot state)".
@@ -193,6 +204,7 @@ fn reply_json(r: &CtlReply) -> serde_json::Value {
         "config_generation": r.config_generation,
         "reloads_processed": r.reloads_processed,
         "reload_failures": r.reload_failures,
+        "safety_trips": safety_trips(r).map(|(name, n)| (name.to_string(), serde_json::json!(n))).collect::<serde_json::Map<_, _>>(),
         "telemetry_drops": r.telemetry_drops,
         "pid": r.pid,
         "accepted_generation": r.accepted_generation,

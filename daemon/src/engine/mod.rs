@@ -402,6 +402,7 @@ impl Engine {
             cpu_latency_errno: shared.cpu_latency_errno.load(std::sync::atomic::Ordering::Relaxed),
             cpu_latency_us: shared.cpu_latency_us.load(std::sync::atomic::Ordering::Relaxed),
             _pad4: 0,
+            safety_trips: self.safety_trips,
         }
     }
 

@@ -47,6 +47,9 @@ fn hold_with(h: &mut Hil, cause: u32, timeout: Duration) -> ControllerStatus {
         "ctl status names the cause: {:#x}",
         reply.status.hold_causes
     );
+    let counted = ControllerStatus::HOLD_CAUSE_NAMES[12..].iter().position(|(bit, _)| *bit == cause);
+    let i = counted.expect("a safety-net cause");
+    assert!(reply.safety_trips[i] >= 1, "the trip is counted: {:?}", reply.safety_trips);
     s
 }
 
