@@ -5,7 +5,7 @@ use crate::config_keys::{FAKE_SENSORS_KEYS, GPS_KEYS, IMU_KEYS};
 use std::path::PathBuf;
 
 use obqac_core::geo::site::DatumSource;
-use obqac_ipc::config::{ConfigError, ConfigFile, Validate, check_int, check_range};
+use obqac_ipc::config::{ConfigError, ConfigFile, Validate, check_int, check_range, check_windows};
 use serde::Deserialize;
 
 use crate::geodesy::Datum;
@@ -25,20 +25,6 @@ fn check_baud(key: &str, baud: u32) -> Result<(), ConfigError> {
 fn check_lever_arm(key: &str, v: [f64; 3]) -> Result<(), ConfigError> {
     for (i, x) in v.iter().enumerate() {
         check_range(&format!("{key}[{i}]"), *x, -10.0, 10.0)?;
-    }
-    Ok(())
-}
-
-fn check_windows(key: &str, w: &[[f64; 2]]) -> Result<(), ConfigError> {
-    for (i, [a, b]) in w.iter().enumerate() {
-        check_range(&format!("{key}[{i}][0]"), *a, 0.0, 1e6)?;
-        if !(b.is_finite() && b > a) {
-            return Err(ConfigError::invalid(
-                format!("{key}[{i}][1]"),
-                b,
-                "must be a finite time after the start",
-            ));
-        }
     }
     Ok(())
 }

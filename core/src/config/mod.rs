@@ -324,6 +324,27 @@ pub fn check_positive(key: &str, v: f64, hi: f64) -> Result<(), ConfigError> {
     }
 }
 
+/// Checks scripted time windows `[[t_start, t_end], ...]` (the simulated robot's and sensors'
+/// faults): each start in [0, 1e6] s, each end a finite time after its start.
+pub fn check_windows(key: &str, w: &[[f64; 2]]) -> Result<(), ConfigError> {
+    for (i, [a, b]) in w.iter().enumerate() {
+        check_range(&format!("{key}[{i}][0]"), *a, 0.0, 1e6)?;
+        if !(b.is_finite() && b > a) {
+            return Err(ConfigError::invalid(
+                format!("{key}[{i}][1]"),
+                b,
+                "must be a finite time after the start",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// True when `t` lies in one of the windows (start included, end excluded).
+pub fn in_windows(windows: &[[f64; 2]], t: f64) -> bool {
+    windows.iter().any(|[a, b]| t >= *a && t < *b)
+}
+
 /// Integer `lo <= v <= hi`, else an error naming `key`.
 pub fn check_int(key: &str, v: i64, lo: i64, hi: i64) -> Result<(), ConfigError> {
     if v >= lo && v <= hi {

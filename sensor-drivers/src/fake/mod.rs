@@ -13,6 +13,7 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use obqac_ipc::config::in_windows;
 use obqac_ipc::{GroundTruth, TopicSubscriber, mono_ns};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -44,10 +45,6 @@ pub enum FakeError {
 
 fn normal(sigma: f64) -> Normal<f64> {
     Normal::new(0.0, sigma.max(0.0)).unwrap_or_else(|_| Normal::new(0.0, 0.0).expect("zero sigma"))
-}
-
-fn in_windows(windows: &[[f64; 2]], t: f64) -> bool {
-    windows.iter().any(|[a, b]| t >= *a && t < *b)
 }
 
 /// GGA quality at `t` from the script (the last entry at or before `t`), else the default.

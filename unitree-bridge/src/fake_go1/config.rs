@@ -1,7 +1,7 @@
 //! `[fake_go1]`: the simulated robot's settings, including its fault injection.
 
 use crate::config_keys::FAKE_GO1_KEYS;
-use obqac_ipc::config::{check_int, check_range};
+use obqac_ipc::config::{check_int, check_range, check_windows};
 use obqac_ipc::{ConfigError, Validate};
 use serde::Deserialize;
 
@@ -90,25 +90,7 @@ pub struct FakeGo1Config {
     pub fault_mode: u8,
 }
 
-/// Checks `[[t_start, t_end], ...]` windows: start in [0, 1e6], end after start.
-fn check_windows(key: &str, w: &[[f64; 2]]) -> Result<(), ConfigError> {
-    for (i, [a, b]) in w.iter().enumerate() {
-        check_range(&format!("{key}[{i}][0]"), *a, 0.0, 1e6)?;
-        if !(b.is_finite() && b > a) {
-            return Err(ConfigError::invalid(
-                format!("{key}[{i}][1]"),
-                b,
-                "must be a finite time after the start",
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// `t` lies in one of the windows.
-pub fn in_windows(windows: &[[f64; 2]], t: f64) -> bool {
-    windows.iter().any(|[a, b]| t >= *a && t < *b)
-}
+pub use obqac_ipc::config::in_windows;
 
 impl Default for FakeGo1Config {
     fn default() -> Self {
