@@ -6,28 +6,7 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-struct Dir(PathBuf);
-
-impl Dir {
-    fn new(name: &str) -> Self {
-        let d = std::env::temp_dir().join(format!("obqac_bounds_{name}_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        Self(d)
-    }
-
-    fn file(&self, name: &str, text: &str) -> PathBuf {
-        let p = self.0.join(name);
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use crate::scratch::Dir;
 
 /// `obqac config check FILE`: (exit code, stderr + stdout).
 fn check(file: &PathBuf) -> (i32, String) {
@@ -47,7 +26,7 @@ fn refused(dir: &Dir, toml: &str, wanted: &[&str]) {
 
 #[test]
 fn a_path_implying_an_astronomical_reference_is_refused_naming_its_keys() {
-    let d = Dir::new("astro");
+    let d = Dir::new("bounds", "astro");
     refused(
         &d,
         "[path]\nscale = 10000.0\nspeed_mps = 0.01\nend = \"loop\"\nlaps = 1000\n",
@@ -64,7 +43,7 @@ fn a_path_implying_an_astronomical_reference_is_refused_naming_its_keys() {
 
 #[test]
 fn far_degenerate_or_oversized_waypoint_files_are_refused() {
-    let d = Dir::new("csv");
+    let d = Dir::new("bounds", "csv");
     let far = d.file("far.csv", "x,y\n0,0\n1e9,0\n");
     refused(
         &d,
@@ -91,13 +70,13 @@ fn far_degenerate_or_oversized_waypoint_files_are_refused() {
 
 #[test]
 fn a_recorder_that_would_rotate_every_cycle_is_refused() {
-    let d = Dir::new("rec");
+    let d = Dir::new("bounds", "rec");
     refused(&d, "[recorder]\nmax_file_mb = 1e-300\n", &["recorder.max_file_mb", "[1, 1000000]"]);
 }
 
 #[test]
 fn messages_blame_the_key_that_was_set_not_a_default() {
-    let d = Dir::new("words");
+    let d = Dir::new("bounds", "words");
     refused(
         &d,
         "[controller]\nperiod_s = 0.005\n",
@@ -127,7 +106,7 @@ fn simulations_whose_logs_would_not_fit_in_memory_are_refused_before_running() {
 
 #[test]
 fn a_closed_stderr_does_not_turn_a_refused_configuration_into_a_crash() {
-    let d = Dir::new("stderr");
+    let d = Dir::new("bounds", "stderr");
     let bad = d.file("c.toml", "[controller]\nperiod_s = 0\n");
     let mut child = Command::new(obqac::stack::test_binary("obqac-controller"))
         .arg("--config")

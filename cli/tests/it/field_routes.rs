@@ -10,28 +10,7 @@ use obqac_core::geo::Datum;
 
 const DATUM: Datum = Datum { lat_deg: 47.3769, lon_deg: 8.5417, height_m: 408.0 };
 
-struct Dir(PathBuf);
-
-impl Dir {
-    fn new(name: &str) -> Self {
-        let d = std::env::temp_dir().join(format!("obqac_routes_{name}_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        Self(d)
-    }
-
-    fn file(&self, name: &str, text: &str) -> PathBuf {
-        let p = self.0.join(name);
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use crate::scratch::Dir;
 
 /// Runs the tool: (exit code, stdout, stderr).
 fn obqac(args: &[&str]) -> (i32, String, String) {
@@ -81,7 +60,7 @@ fn json(text: &str) -> serde_json::Value {
 
 #[test]
 fn path_check_passes_a_route_that_fits_and_names_a_corner_too_tight() {
-    let d = Dir::new("check");
+    let d = Dir::new("routes", "check");
     // A 20 m circle of radius 3 m as a geographic route: fits at 0.35 m/s.
     let circle: Vec<[f64; 2]> =
         (0..=360).map(|i| (i as f64).to_radians()).map(|a| [3.0 * a.cos(), 3.0 * a.sin()]).collect();
@@ -124,7 +103,7 @@ fn path_check_passes_a_route_that_fits_and_names_a_corner_too_tight() {
 
 #[test]
 fn export_and_import_round_trip_every_format_to_a_millimetre() {
-    let d = Dir::new("export");
+    let d = Dir::new("routes", "export");
     let c = d.file(
         "c.toml",
         &format!("[gps]\ndatum_lat_deg = {}\ndatum_lon_deg = {}\n[path]\nkind = \"lemniscate\"\ncentre = [6.5, 4.5]\n", DATUM.lat_deg, DATUM.lon_deg),
@@ -168,7 +147,7 @@ fn export_and_import_round_trip_every_format_to_a_millimetre() {
 
 #[test]
 fn every_bad_route_file_is_a_clear_error_naming_the_file() {
-    let d = Dir::new("bad");
+    let d = Dir::new("routes", "bad");
     let ok_line = geojson_of(&[[0.0, 0.0], [10.0, 0.0]]);
     let cases: Vec<(&str, String, &str)> = vec![
         ("empty.geojson", String::new(), "empty"),
@@ -209,7 +188,7 @@ fn every_bad_route_file_is_a_clear_error_naming_the_file() {
 
 #[test]
 fn route_start_puts_the_datum_on_the_first_point_and_sim_and_compare_run_on_it() {
-    let d = Dir::new("start");
+    let d = Dir::new("routes", "start");
     let circle: Vec<[f64; 2]> = (0..=180)
         .map(|i| (2.0 * i as f64).to_radians())
         .map(|a| [2.0 * a.cos() - 2.0, 2.0 * a.sin()])
@@ -240,7 +219,7 @@ fn route_start_puts_the_datum_on_the_first_point_and_sim_and_compare_run_on_it()
 
 #[test]
 fn a_bad_route_stops_the_controller_and_the_gps_driver_at_start_naming_the_file() {
-    let d = Dir::new("start_bad");
+    let d = Dir::new("routes", "start_bad");
     let route = d.file("field.kml", "<kml><Document><Placemark><LineString><coordinates>8.5,47 8.6,47");
     let c = d.file(
         "c.toml",
@@ -278,7 +257,7 @@ fn polygon_of(rings: &[&[[f64; 2]]]) -> String {
 
 #[test]
 fn config_check_refuses_a_route_leaving_the_fence_naming_its_first_point_outside() {
-    let dir = Dir::new("fence_route");
+    let dir = Dir::new("routes", "fence_route");
     let route = dir.file("r.geojson", &geojson_of(&[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]));
     let big = [[-20.0, -20.0], [20.0, -20.0], [20.0, 20.0], [-20.0, 20.0]];
     let fence = dir.file("big.geojson", &polygon_of(&[&big]));

@@ -8,4 +8,5 @@ mod daemon_process;
 mod field_routes;
 mod plots;
 mod replay;
+mod scratch;
 mod tune;
