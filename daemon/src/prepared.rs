@@ -110,13 +110,19 @@ pub fn lever_arm(file: &ConfigFile) -> Result<[f64; 3], ConfigError> {
 impl DaemonConfig {
     /// Reads and validates every section the daemon uses.
     pub fn from_file(file: &ConfigFile) -> Result<Self, ConfigError> {
+        let setup = ControlSetup::from_file(file)?;
+        // A geographic path resolved the datum already (reading the route once is enough).
+        let datum = match setup.path.datum {
+            Some(d) => d,
+            None => obqac_core::geo::site::datum(file)?,
+        };
         Ok(Self {
             ipc: file.section("ipc")?,
-            setup: ControlSetup::from_file(file)?,
+            setup,
             recorder: file.section("recorder")?,
             lever_arm_flu: lever_arm(file)?,
             remote: file.section("remote")?,
-            datum: obqac_core::geo::site::datum(file)?,
+            datum,
             geofence: file.section("geofence")?,
             max_jump_m: gps_number(file, "max_jump_m", 0.3, 0.0, 100.0)?,
             jump_settle_s: gps_number(file, "jump_settle_s", 2.0, 0.0, 60.0)?,
