@@ -86,6 +86,7 @@ pub fn channels() -> Vec<ChannelSpec> {
     controller["state"] = json!({"type": "string"});
     controller["hold"] = json!({"type": "boolean"});
     controller["hold_cause_names"] = json!({"type": "array", "items": {"type": "string"}});
+    controller["warning_names"] = json!({"type": "array", "items": {"type": "string"}});
     let mut remote = numbers(&["pauses", "resumes", "refused", "takeovers", "implausible", "buttons_bits"]);
     remote["last_takeover"] = json!({"type": "string"});
     remote["buttons"] = json!({"type": "string"});
@@ -213,6 +214,8 @@ pub struct CycleView {
     pub state: u8,
     /// Hold-cause bits.
     pub hold_causes: u32,
+    /// Warning bits (`ControllerStatus::WARN_*`).
+    pub warnings: u8,
     /// Reference index.
     pub ref_index: u64,
     /// Lap (None in a recording: it is not recorded).
@@ -250,6 +253,7 @@ impl From<&ControllerStatus> for CycleView {
             d_theta: s.heading_err_rad,
             state: s.state,
             hold_causes: s.hold_causes,
+            warnings: s.warnings,
             ref_index: s.ref_index,
             lap: Some(s.lap),
             generation: None,
@@ -286,6 +290,7 @@ impl From<&CycleRecord> for CycleView {
             d_theta,
             state: r.state,
             hold_causes: r.hold_causes,
+            warnings: r.warnings,
             ref_index: r.ref_index,
             lap: None,
             generation: Some(r.generation),
@@ -304,6 +309,11 @@ impl From<&CycleRecord> for CycleView {
 /// The names of the set hold-cause bits.
 pub fn hold_cause_names(causes: u32) -> Vec<&'static str> {
     ControllerStatus::HOLD_CAUSE_NAMES.iter().filter(|(bit, _)| causes & bit != 0).map(|(_, n)| *n).collect()
+}
+
+/// The names of the set warning bits.
+pub fn warning_names(warnings: u8) -> Vec<&'static str> {
+    ControllerStatus::WARNING_NAMES.iter().filter(|(bit, _)| warnings & bit != 0).map(|(_, n)| *n).collect()
 }
 
 /// The messages of one cycle, stamped `stamp_ns` (Unix time live, the recording's clock in a file).
@@ -345,6 +355,7 @@ pub fn cycle_messages(v: &CycleView, stamp_ns: u64) -> Vec<Message> {
             "hold": v.hold,
             "hold_causes": v.hold_causes,
             "hold_cause_names": hold_cause_names(v.hold_causes),
+            "warning_names": warning_names(v.warnings),
             "ref_index": v.ref_index,
             "lap": v.lap,
             "generation": v.generation,
@@ -637,9 +648,13 @@ mod tests {
             pose: [0.5, 1.0, 2.0, 0.29],
             reference: [0.6, 1.1, 2.1, 0.29],
             u: [0.1, 0.3, 0.0, 0.0],
+            warnings: ControllerStatus::WARN_BATTERY,
             ..ControllerStatus::default()
         };
         let msgs = cycle_messages(&(&status).into(), 1_500_000_000);
+        let controller = msgs.iter().find(|m| m.topic == CONTROLLER).unwrap();
+        let controller: Value = serde_json::from_slice(&controller.data).unwrap();
+        assert_eq!(controller["warning_names"], json!(["battery_low_warn"]), "the battery warning is shown");
         for m in &msgs {
             let spec = specs.iter().find(|s| s.topic == m.topic).expect("a channel");
             if spec.encoding == "json" {

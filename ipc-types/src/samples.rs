@@ -513,6 +513,10 @@ impl ControllerStatus {
         (Self::HOLD_TILT, "tilt"),
         (Self::HOLD_ROBOT_MODE, "robot_mode"),
     ];
+
+    /// Names of the warning bits, in bit order.
+    pub const WARNING_NAMES: [(u8, &'static str); 2] =
+        [(Self::WARN_BATTERY, "battery_low_warn"), (Self::WARN_BATTERY_UNKNOWN, "battery_unknown")];
 }
 
 /// The stack's one GNSS quality rank (defined with the other robot facts in the core).

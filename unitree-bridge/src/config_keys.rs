@@ -264,6 +264,20 @@ pub const FAKE_GO1_KEYS: Keys = Keys {
             "Battery state of charge at start, percent",
         ),
         key(
+            "battery_drain_pct_per_s",
+            Some("0.0"),
+            Allowed::closed(0.0, 100.0),
+            Apply::Start,
+            "Discharge on top of the battery model's, percent per second",
+        ),
+        key(
+            "battery_swap_at_s",
+            Some("0.0"),
+            Allowed::closed(0.0, 1e6),
+            Apply::Start,
+            "Time after start at which the battery is swapped for one at initial_soc_pct, s (0: never)",
+        ),
+        key(
             "seed",
             Some("1"),
             Allowed::Rule("an integer >= 0"),

@@ -72,13 +72,7 @@ fn v4(v: &[f64; 4]) -> String {
 
 /// Names of the status warning bits, joined by `+` (`none` when clear).
 pub fn warning_names(w: u8) -> String {
-    let mut names = vec![];
-    if w & ControllerStatus::WARN_BATTERY != 0 {
-        names.push("battery_low_warn");
-    }
-    if w & ControllerStatus::WARN_BATTERY_UNKNOWN != 0 {
-        names.push("battery_unknown");
-    }
+    let names = obqac_daemon::view::warning_names(w);
     if names.is_empty() { "none".into() } else { names.join("+") }
 }
 

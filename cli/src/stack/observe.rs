@@ -5,23 +5,28 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
-use obqac_ipc::services::{CONTROLLER_STATUS, GROUND_TRUTH, ROBOT_STATE};
+use obqac_ipc::services::{CONTROLLER_STATUS, GNSS_FIX, GROUND_TRUTH, ROBOT_STATE};
 use obqac_ipc::{
-    ControllerState, ControllerStatus, CtlClient, CtlCommand, CtlReply, GroundTruth, IpcConfig, RobotState,
-    TopicSubscriber, create_node,
+    ControllerState, ControllerStatus, CtlClient, CtlCommand, CtlReply, GnssFix, GroundTruth, IpcConfig,
+    RobotState, TopicSubscriber, create_node,
 };
 
 use obqac_core::analysis::metrics::StepRecord;
 
 /// Ground-truth samples kept for matching a status to the truth at its cycle time.
 const TRUTH_HISTORY: usize = 256;
+/// Robot states and GNSS fixes kept (4 s of robot states at 500 Hz): enough to find the sample
+/// that brought a fault after the hold it caused is seen.
+const INPUT_HISTORY: usize = 2048;
 
-/// Subscribes to the stack's status, ground truth and robot state, and talks to its daemon.
+/// Subscribes to the stack's status, ground truth, robot state and GNSS fixes, and talks to its
+/// daemon.
 pub struct Observer {
     _node: iceoryx2::node::Node<obqac_ipc::services::Svc>,
     status: TopicSubscriber<ControllerStatus>,
     truth: TopicSubscriber<GroundTruth>,
     robot: TopicSubscriber<RobotState>,
+    gnss: TopicSubscriber<GnssFix>,
     ctl: CtlClient,
     truth_history: VecDeque<GroundTruth>,
     /// Every status seen, newest last (bounded by the run length).
@@ -31,6 +36,10 @@ pub struct Observer {
     pub records: Vec<StepRecord>,
     /// Newest robot state.
     pub robot_state: Option<RobotState>,
+    /// The robot states seen, newest last (the newest `INPUT_HISTORY`).
+    pub robot_history: VecDeque<RobotState>,
+    /// The GNSS fixes seen, newest last (the newest `INPUT_HISTORY`).
+    pub fixes: VecDeque<GnssFix>,
 }
 
 impl Observer {
@@ -41,32 +50,30 @@ impl Observer {
         let status = TopicSubscriber::new(&node, CONTROLLER_STATUS)?;
         let truth = TopicSubscriber::new(&node, GROUND_TRUTH)?;
         let robot = TopicSubscriber::new(&node, ROBOT_STATE)?;
+        let gnss = TopicSubscriber::new(&node, GNSS_FIX)?;
         let ctl = CtlClient::new(&node, &ipc).map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(Self {
             _node: node,
             status,
             truth,
             robot,
+            gnss,
             ctl,
             truth_history: VecDeque::with_capacity(TRUTH_HISTORY),
             statuses: Vec::new(),
             records: Vec::new(),
             robot_state: None,
+            robot_history: VecDeque::with_capacity(INPUT_HISTORY),
+            fixes: VecDeque::with_capacity(INPUT_HISTORY),
         })
     }
 
     /// Takes every pending sample. Call at least every few milliseconds while the stack runs.
     pub fn poll(&mut self) -> anyhow::Result<()> {
-        let hist = &mut self.truth_history;
-        self.truth.drain(|t| {
-            if hist.len() == TRUTH_HISTORY {
-                hist.pop_front();
-            }
-            hist.push_back(t);
-        })?;
-        if let Some(r) = self.robot.latest()? {
-            self.robot_state = Some(r);
-        }
+        self.truth.drain(|t| push_bounded(&mut self.truth_history, t, TRUTH_HISTORY))?;
+        self.robot.drain(|r| push_bounded(&mut self.robot_history, r, INPUT_HISTORY))?;
+        self.robot_state = self.robot_history.back().copied().or(self.robot_state);
+        self.gnss.drain(|f| push_bounded(&mut self.fixes, f, INPUT_HISTORY))?;
         let mut fresh = Vec::new();
         self.status.drain(|s| fresh.push(s))?;
         for s in fresh {
@@ -104,6 +111,11 @@ impl Observer {
         self.truth_history.iter().min_by_key(|t| t.t_ns.abs_diff(t_ns)).copied()
     }
 
+    /// The ground-truth samples kept (the newest `TRUTH_HISTORY`), oldest first.
+    pub fn truths(&self) -> impl Iterator<Item = &GroundTruth> {
+        self.truth_history.iter()
+    }
+
     /// The newest ground truth.
     pub fn truth(&self) -> Option<GroundTruth> {
         self.truth_history.back().copied()
@@ -118,4 +130,12 @@ impl Observer {
     pub fn ctl(&mut self, command: CtlCommand) -> anyhow::Result<CtlReply> {
         self.ctl.call(command, Duration::from_secs(2)).map_err(|e| anyhow::anyhow!("{e}"))
     }
+}
+
+/// Appends `x`, dropping the oldest entry when `q` holds `cap`.
+fn push_bounded<T>(q: &mut VecDeque<T>, x: T, cap: usize) {
+    if q.len() == cap {
+        q.pop_front();
+    }
+    q.push_back(x);
 }

@@ -130,10 +130,11 @@ impl Battery {
         Self { soc_pct, current_ma: 0.0 }
     }
 
-    /// Drains for `dt` s at body speed `speed` (m/s) and yaw rate `yaw` (rad/s).
-    pub fn step(&mut self, dt: f64, speed: f64, yaw: f64) {
+    /// Drains for `dt` s at body speed `speed` (m/s) and yaw rate `yaw` (rad/s), plus
+    /// `extra_pct_per_s` (a scripted fast discharge).
+    pub fn step(&mut self, dt: f64, speed: f64, yaw: f64, extra_pct_per_s: f64) {
         self.current_ma = -(1500.0 + 2000.0 * speed.abs() + 300.0 * yaw.abs());
-        let used_pct = -self.current_ma * dt / 3600.0 / Self::CAPACITY_MAH * 100.0;
+        let used_pct = -self.current_ma * dt / 3600.0 / Self::CAPACITY_MAH * 100.0 + extra_pct_per_s * dt;
         self.soc_pct = (self.soc_pct - used_pct).max(0.0);
     }
 
@@ -225,9 +226,13 @@ mod tests {
         assert!((2.0 * q[3].atan2(q[0]) - (-3.0)).abs() < 1e-12);
         assert!((wrap(3.5) - (3.5 - std::f64::consts::TAU)).abs() < 1e-12);
         let mut bat = Battery::new(50.0);
-        bat.step(3600.0, 0.0, 0.0);
+        bat.step(3600.0, 0.0, 0.0, 0.0);
         assert!((bat.soc_pct - 25.0).abs() < 1e-9, "1.5 A for an hour of 6 Ah");
         assert_eq!(bat.cell_mv()[0], 3525);
         assert_eq!(bat.cell_mv()[6], 0);
+        bat.step(10.0, 0.0, 0.0, 1.0);
+        assert!((bat.soc_pct - (25.0 - 10.0 - 1.5e4 / 3600.0 / 60.0)).abs() < 1e-9, "1 %/s on top");
+        bat.step(100.0, 0.0, 0.0, 1.0);
+        assert_eq!(bat.soc_pct, 0.0, "never below empty");
     }
 }

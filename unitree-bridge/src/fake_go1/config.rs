@@ -74,6 +74,11 @@ pub struct FakeGo1Config {
     pub command_loss_timeout_s: f64,
     /// Battery state of charge at start, percent.
     pub initial_soc_pct: f64,
+    /// Discharge on top of the battery model's, percent per second (a battery that runs down
+    /// within a test).
+    pub battery_drain_pct_per_s: f64,
+    /// Time after start at which the battery is swapped for one at `initial_soc_pct`, s (0: never).
+    pub battery_swap_at_s: f64,
     /// Seed of the fault-injection random numbers.
     pub seed: i64,
     /// `[[t_start, t_end], ...]` s after start: the state of charge reads `battery_low_soc`.
@@ -110,6 +115,8 @@ impl Default for FakeGo1Config {
             on_command_loss: CommandLoss::Stop,
             command_loss_timeout_s: 0.5,
             initial_soc_pct: 90.0,
+            battery_drain_pct_per_s: 0.0,
+            battery_swap_at_s: 0.0,
             seed: 1,
             battery_low_windows: Vec::new(),
             battery_low_soc: 10,
@@ -138,6 +145,8 @@ impl Validate for FakeGo1Config {
         FAKE_GO1_KEYS.number("reply_delay_s", self.reply_delay_s)?;
         FAKE_GO1_KEYS.number("command_loss_timeout_s", self.command_loss_timeout_s)?;
         FAKE_GO1_KEYS.number("initial_soc_pct", self.initial_soc_pct)?;
+        FAKE_GO1_KEYS.number("battery_drain_pct_per_s", self.battery_drain_pct_per_s)?;
+        FAKE_GO1_KEYS.number("battery_swap_at_s", self.battery_swap_at_s)?;
         check_int("fake_go1.seed", self.seed, 0, i64::MAX)?;
         check_windows("fake_go1.battery_low_windows", &self.battery_low_windows)?;
         FAKE_GO1_KEYS.integer("battery_low_soc", self.battery_low_soc as i64)?;

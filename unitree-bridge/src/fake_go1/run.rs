@@ -262,7 +262,7 @@ impl<'a> FakeGo1<'a> {
         let effective = self.effective_command(now);
         let (target, mode) = target_from_cmd(effective.as_ref(), self.cfg.default_body_height_m);
         self.body.step(&target, dt);
-        self.battery.step(dt, self.body.u[1].hypot(self.body.u[2]), self.body.u[0]);
+        self.step_battery(dt);
         self.gt_seq += 1;
         let b = &self.body;
         let gt = GroundTruth { t_ns: now, seq: self.gt_seq, q: b.q, u_true: b.u, mode, _pad: [0; 7] };
@@ -273,6 +273,19 @@ impl<'a> FakeGo1<'a> {
         let every = self.state_every;
         if let Some(to) = self.client.addr.filter(|_| self.tick / every != before / every) {
             self.reply(now, to, mode, effective.as_ref());
+        }
+    }
+
+    /// Drains the battery over the `dt` s that end at the next tick, and swaps it for a fresh
+    /// one when `battery_swap_at_s` falls in that step.
+    fn step_battery(&mut self, dt: f64) {
+        let speed = self.body.u[1].hypot(self.body.u[2]);
+        self.battery.step(dt, speed, self.body.u[0], self.cfg.battery_drain_pct_per_s);
+        let t_s = self.tick as f64 * self.period as f64 * 1e-9;
+        let swap = self.cfg.battery_swap_at_s;
+        if swap > 0.0 && t_s < swap && t_s + dt >= swap {
+            info!(soc_pct = self.cfg.initial_soc_pct, "battery swapped (battery_swap_at_s)");
+            self.battery = Battery::new(self.cfg.initial_soc_pct);
         }
     }
 
