@@ -79,7 +79,7 @@ impl Drop for KillLeftovers {
 
 /// Sends `sig` to the demo alone and checks what it leaves behind.
 fn stop_with(sig: i32, name: &str) {
-    let _one = common::exclusive();
+    let _one = common::shared();
     common::ensure_binaries();
     let out = std::env::temp_dir().join(format!("obqac-demo-signal-{name}-{}", std::process::id()));
     let _leftovers = KillLeftovers(out.clone());

@@ -75,7 +75,7 @@ fn variant(base: &Path, name: &str, changes: &[(&str, &str, toml::Value)]) -> Pa
 
 #[test]
 fn doctor_passes_the_simulated_robot_and_sensors_and_names_each_fault() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = common::launch("doctor", Scenario::FieldCircle, &[], 3);
     h.wait_for(Duration::from_secs(30), "the first controller status", |o| o.last_status().is_some());
     let config = h.stack.config_path.clone();

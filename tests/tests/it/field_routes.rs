@@ -48,7 +48,7 @@ fn mcap_in(dir: &Path) -> PathBuf {
 
 #[test]
 fn a_route_taught_on_the_circle_lies_on_it_from_the_drivers_and_from_the_recording() {
-    let _one = common::exclusive();
+    let _one = common::shared();
     // Start on the path (a 5 mm spread), so the recording holds the circle and no approach; at
     // 0.25 m/s the start from rest (the reference leaves at speed, the robot accelerates at
     // 0.25 m/s^2 and then catches up across the arc) stays within a few centimetres of the circle.

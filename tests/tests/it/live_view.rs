@@ -31,7 +31,7 @@ fn launch(name: &str) -> (common::Hil, u16) {
 
 #[test]
 fn a_foxglove_client_sees_the_pose_the_controller_reports() {
-    let _one = common::exclusive();
+    let _one = common::shared();
     let (mut hil, port) = launch("live_pose");
     let mut client = connect(port, || hil.alive());
     // Every channel is advertised with the schema the view declares.
@@ -234,7 +234,7 @@ fn rss_kib(pid: u32) -> u64 {
 
 #[test]
 fn a_slow_and_a_vanished_client_neither_grow_memory_nor_stall_the_view() {
-    let _one = common::exclusive();
+    let _one = common::shared();
     let (mut hil, port) = launch("live_slow");
     let mut healthy = connect(port, || hil.alive());
     let every: Vec<&str> = view::channels().iter().map(|c| c.topic).collect();
@@ -280,7 +280,7 @@ fn a_slow_and_a_vanished_client_neither_grow_memory_nor_stall_the_view() {
 /// It runs the RL agent (`--controller rl`), so the demo's controller choice reaches the daemon.
 #[test]
 fn demo_live_starts_the_live_view_and_prints_its_url() {
-    let _one = common::exclusive();
+    let _one = common::shared();
     common::ensure_binaries();
     obqac::stack::test_binary(LIVE);
     let port = free_tcp_port();

@@ -137,7 +137,7 @@ fn finish(mut h: Hil) {
 
 #[test]
 fn remote_pause_holds_in_the_cycle_seen_resume_is_refused_while_unhealthy_and_sticks_take_over() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch("remote_pause");
     let mut remote = Remote::new(&h);
     remote.release();
@@ -223,7 +223,7 @@ fn remote_pause_holds_in_the_cycle_seen_resume_is_refused_while_unhealthy_and_st
 
 #[test]
 fn an_all_zero_remote_block_changes_nothing_and_a_garbled_one_holds_and_never_resumes() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch("remote_garbage");
     let mut remote = Remote::new(&h);
     remote.send(RemoteInput { mode: RemoteInputMode::Raw as u8, raw: [0; 40], ..RemoteInput::default() });
@@ -289,7 +289,7 @@ fn exits_ok(h: &mut Hil, mut child: Child) {
 
 #[test]
 fn obqac_fake_remote_presses_pause_and_resume_and_moves_a_stick_on_the_fake_go1() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch("remote_cli");
     // a name that is no button is refused before anything is sent (exit status 2)
     let out = fake_remote_command(&h, &["--press", "L1+NOPE"]).output().unwrap();

@@ -97,7 +97,7 @@ fn finish(mut h: Hil) {
 
 #[test]
 fn leaving_the_geofence_holds_and_resume_waits_until_the_robot_is_back_inside() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     // the fix moves 60 m east from 12 s to 16 s of the sensors' script: outside the fence
     let mut h = launch(
         "geofence",
@@ -115,7 +115,7 @@ fn leaving_the_geofence_holds_and_resume_waits_until_the_robot_is_back_inside() 
 
 #[test]
 fn an_off_path_error_holds_until_an_operator_resume_from_the_nearest_point() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch(
         "off_path",
         "[controller]\nmax_path_error_m = 1.0\n[gps]\nmax_jump_m = 0.0\n\
@@ -130,7 +130,7 @@ fn an_off_path_error_holds_until_an_operator_resume_from_the_nearest_point() {
 
 #[test]
 fn a_draining_battery_warns_then_holds_and_resume_waits_for_a_charged_one() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     // 26 % at start, 1 %/s: below the warning (25 %) at once, below the minimum (15 %) after
     // about 12 s; a fresh battery at 17 s
     let mut h = launch(
@@ -153,7 +153,7 @@ fn a_draining_battery_warns_then_holds_and_resume_waits_for_a_charged_one() {
 
 #[test]
 fn a_tilted_robot_holds_until_it_is_upright() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch("tilt", "[fake_go1]\ntilt_windows = [[12.0, 15.0]]\ntilt_rad = 0.8\n");
     let tilted = |o: &Observer| first_state(o, |r| r.imu_rpy[1].abs() > 0.6);
     hold_with(&mut h, ControllerStatus::HOLD_TILT, Duration::from_secs(20), tilted);
@@ -167,7 +167,7 @@ fn a_tilted_robot_holds_until_it_is_upright() {
 
 #[test]
 fn a_robot_leaving_the_walking_modes_holds_until_it_walks_again() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch("robot_mode", "[fake_go1]\nmode_windows = [[12.0, 15.0]]\nfault_mode = 7\n");
     let damped = |o: &Observer| first_state(o, |r| r.mode == 7);
     hold_with(&mut h, ControllerStatus::HOLD_ROBOT_MODE, Duration::from_secs(20), damped);
@@ -179,7 +179,7 @@ fn a_robot_leaving_the_walking_modes_holds_until_it_walks_again() {
 
 #[test]
 fn a_gnss_jump_holds_and_clears_by_itself_once_the_fixes_settle() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch(
         "gnss_jump",
         "[gps]\nmax_jump_m = 0.3\njump_settle_s = 2.0\n[controller]\nmax_path_error_m = 0.0\n\

@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use std::path::PathBuf;
-use std::sync::{Mutex, MutexGuard};
+use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 pub mod live_client;
@@ -23,12 +23,67 @@ pub const HIL_BASE: &str = "\
 [sim]\nnoise_pos_sigma_m = 0.01\nnoise_heading_sigma_rad = 0.005\nactuator_tau_s = 0.1\n\
 [controller]\npriority = 0\nimu_max_age_s = 0.25\ngnss_max_age_s = 0.5\nrobot_max_age_s = 0.3\n";
 
-static EXCLUSIVE: Mutex<()> = Mutex::new(());
+/// The stacks of this test binary: one exclusive or up to `SHARED_STACKS` shared at a time.
+static STACKS: Stacks =
+    Stacks { held: Mutex::new(Held { shared: 0, exclusive: false }), changed: Condvar::new() };
 
-/// One stack at a time per test binary: two cores do not run two full stacks with real-time
-/// margins (cargo already runs the test binaries one after another).
-pub fn exclusive() -> MutexGuard<'static, ()> {
-    EXCLUSIVE.lock().unwrap_or_else(|e| e.into_inner())
+/// Shared stacks that may run at once (two cores: each stack is seven processes at 20-500 Hz).
+const SHARED_STACKS: u32 = 2;
+
+struct Stacks {
+    held: Mutex<Held>,
+    changed: Condvar,
+}
+
+struct Held {
+    shared: u32,
+    exclusive: bool,
+}
+
+/// A slot of [`STACKS`], given back on drop (also when the test panics).
+pub struct StackSlot {
+    exclusive: bool,
+}
+
+impl Stacks {
+    fn take(&'static self, exclusive: bool) -> StackSlot {
+        let held = self.held.lock().unwrap_or_else(|e| e.into_inner());
+        let busy =
+            |h: &mut Held| h.exclusive || if exclusive { h.shared > 0 } else { h.shared >= SHARED_STACKS };
+        let mut held = self.changed.wait_while(held, busy).unwrap_or_else(|e| e.into_inner());
+        if exclusive {
+            held.exclusive = true;
+        } else {
+            held.shared += 1;
+        }
+        StackSlot { exclusive }
+    }
+}
+
+impl Drop for StackSlot {
+    fn drop(&mut self) {
+        let mut held = STACKS.held.lock().unwrap_or_else(|e| e.into_inner());
+        if self.exclusive {
+            held.exclusive = false;
+        } else {
+            held.shared -= 1;
+        }
+        STACKS.changed.notify_all();
+    }
+}
+
+/// The machine for this test's stack alone: for the tests whose assertions are about the loop's
+/// timing against the simulator or a watchdog's latency (deadline misses, tracking error, the
+/// zero-velocity time of a kill). Cargo already runs the test binaries one after another.
+pub fn exclusive() -> StackSlot {
+    STACKS.take(true)
+}
+
+/// A slot beside at most one other shared stack: for the tests whose timing margins hold with a
+/// second stack on the machine (the safety net's two-period bound was measured at 11-51 ms of
+/// 106 ms under a parallel build).
+pub fn shared() -> StackSlot {
+    STACKS.take(false)
 }
 
 /// Makes sure the stack's binaries exist next to the test binary (built here when this test crate
