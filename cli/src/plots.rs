@@ -735,6 +735,70 @@ pub fn plot_compare(
     Ok(files)
 }
 
+/// One point of a sweep's figure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepPoint {
+    /// The swept value (start distance, m, or reference speed, m/s).
+    pub x: f64,
+    /// Share of the trials that stayed bounded, 0..=1.
+    pub bounded_share: f64,
+    /// Median over the trials of the tail error, m (NaN: no trial).
+    pub tail_pos_err_m: f64,
+}
+
+/// One controller's points of a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSeries {
+    /// Controller label.
+    pub label: String,
+    /// Its points, in sweep order.
+    pub points: Vec<SweepPoint>,
+}
+
+/// A sweep of `obqac compare` (`name`.png/.svg): per controller, the share of bounded trials
+/// (planar error within `within_m` over the last 75 % of the run) and the median tail error
+/// against the swept value.
+pub fn plot_sweep(
+    dir: &Path,
+    name: &str,
+    x_desc: &str,
+    within_m: f64,
+    series: &[SweepSeries],
+) -> Result<Vec<PathBuf>, PlotError> {
+    if series.iter().all(|s| s.points.is_empty()) {
+        return Err(PlotError::Empty("no sweep points"));
+    }
+    let lines = |pick: fn(&SweepPoint) -> f64| -> Vec<Line> {
+        series
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Line {
+                label: s.label.clone(),
+                color: PALETTE[i % PALETTE.len()],
+                points: s.points.iter().map(|p| (p.x, pick(p))).filter(|p| p.1.is_finite()).collect(),
+            })
+            .collect()
+    };
+    let panel = |title: String, y_desc: &str, lines: Vec<Line>| Panel {
+        title,
+        x_desc: x_desc.into(),
+        y_desc: y_desc.into(),
+        lines,
+        limit: None,
+        log_y: false,
+    };
+    let grid = Grid {
+        title: format!("bounded-error criterion ({within_m} m over the last 75 % of the run)"),
+        size: (1000, 900),
+        shape: (2, 1),
+        panels: vec![
+            panel("share of trials bounded".into(), "share", lines(|p| p.bounded_share)),
+            panel("tail error, median over trials".into(), "error (m)", lines(|p| p.tail_pos_err_m)),
+        ],
+    };
+    save(dir, name, &grid)
+}
+
 /// The learning curve of `obqac train rl` (`learning_curve.png`/`.svg`): episode return and success
 /// rate (moving averages over 100 episodes, and the greedy evaluations), and the critic's loss.
 pub fn plot_learning_curve(

@@ -61,6 +61,16 @@ pub fn run_table(run: &RunResult, scenario: &str) -> String {
         ("max position error after reach [m]", format!("{:.4}", m.max_pos_err_after_reach_m)),
         ("final position error [m]", format!("{:.4}", m.final_pos_err_m)),
         ("reach step (0.05 m, 0.05 rad)", reach),
+        ("tail position error (median, last 75 %) [m]", format!("{:.4}", m.tail_pos_err_m)),
+        (
+            "bounded (error over the last 75 %)",
+            format!(
+                "{} (max {:.4} m, bound {} m)",
+                if m.bounded { "yes" } else { "no" },
+                m.tail_max_pos_err_m,
+                m.bounded_within_m
+            ),
+        ),
         (
             "step time p50 / p99 / max [ns]",
             format!("{} / {} / {}", m.step_time_ns.p50, m.step_time_ns.p99, m.step_time_ns.max),
@@ -79,8 +89,8 @@ pub fn run_table(run: &RunResult, scenario: &str) -> String {
 /// A human-readable table of trial statistics.
 pub fn summary_table(s: &Summary, controller: &str, scenario: &str) -> String {
     let mut out = format!(
-        "controller {controller}, scenario {scenario}: {} trials, {} reached the path\n",
-        s.trials, s.reached
+        "controller {controller}, scenario {scenario}: {} trials, {} reached the path, {} bounded within {} m\n",
+        s.trials, s.reached, s.bounded, s.bounded_within_m
     );
     out += &format!(
         "{:<34} {:>12} {:>12} {:>12} {:>12} {:>12}\n",
@@ -108,6 +118,7 @@ pub fn summary_table(s: &Summary, controller: &str, scenario: &str) -> String {
     row("max pos. error after reach [m]", &s.max_pos_err_after_reach_m, 4);
     row("final position error [m]", &s.final_pos_err_m, 4);
     row("reach step", &s.reach_step, 1);
+    row("tail pos. error (last 75 %) [m]", &s.tail_pos_err_m, 4);
     row("step time p50 [ns]", &s.step_time_p50_ns, 0);
     row("step time p99 [ns]", &s.step_time_p99_ns, 0);
     row("constraint violations", &s.constraint_violations, 1);

@@ -28,6 +28,11 @@ pub struct ReportArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// A run counts as bounded when its planar error stays within M metres over the last 75 % of
+    /// the tracking steps (beside the reach criterion, which needs convergence).
+    #[arg(long, value_name = "M", default_value_t = metrics::BOUNDED_WITHIN_M,
+          value_parser = crate::args::bounded_within)]
+    pub bounded_within: f64,
 }
 
 /// Percentiles of one duration, ns.
@@ -231,10 +236,11 @@ struct Report {
 }
 
 impl Report {
-    fn read(path: &std::path::Path) -> Result<Self, CliError> {
+    fn read(path: &std::path::Path, bounded_within_m: f64) -> Result<Self, CliError> {
         let rec = recorder::read(path).map_err(CliError::usage)?;
         let stats = loop_stats(&rec.cycles);
-        let (metrics, log, prepared) = run_metrics(&rec)?;
+        let (mut metrics, log, prepared) = run_metrics(&rec)?;
+        metrics.judge_bounded(bounded_within_m);
         let power = power_stats(&rec.cycles, prepared.cfg.controller().period_s);
         Ok(Self { path: path.to_path_buf(), rec, stats, metrics, log, prepared, power })
     }
@@ -294,6 +300,8 @@ fn side_by_side(reports: &[Report]) {
         ("tracking steps K", reports.iter().map(|r| r.metrics.k.to_string()).collect()),
         ("Xi (eq. 22)", reports.iter().map(|r| num(r.metrics.xi, 6)).collect()),
         ("RMS position error [m]", reports.iter().map(|r| num(r.metrics.rms_pos_err_m, 4)).collect()),
+        ("tail pos. error [m]", reports.iter().map(|r| num(r.metrics.tail_pos_err_m, 4)).collect()),
+        ("bounded", reports.iter().map(|r| bounded_cell(&r.metrics)).collect()),
         ("mean power [W]", reports.iter().map(|r| power(r, |p| p.mean_w, 1)).collect()),
         ("peak power [W]", reports.iter().map(|r| power(r, |p| p.peak_w, 1)).collect()),
         ("energy [J]", reports.iter().map(|r| power(r, |p| p.energy_j, 1)).collect()),
@@ -308,9 +316,18 @@ fn side_by_side(reports: &[Report]) {
     }
 }
 
+/// The bounded-error verdict of a run, with its bound ("yes (0.5 m)").
+fn bounded_cell(m: &Metrics) -> String {
+    format!("{} ({} m)", if m.bounded { "yes" } else { "no" }, m.bounded_within_m)
+}
+
 /// Runs `obqac report`.
 pub fn run(args: &ReportArgs) -> Result<(), CliError> {
-    let reports = args.recordings.iter().map(|p| Report::read(p)).collect::<Result<Vec<_>, _>>()?;
+    let reports = args
+        .recordings
+        .iter()
+        .map(|p| Report::read(p, args.bounded_within))
+        .collect::<Result<Vec<_>, _>>()?;
     if reports.len() > 1 {
         if args.plot.is_some() {
             return Err(CliError::Usage("--plot takes one recording".into()));
@@ -363,6 +380,8 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
                 "reach step             {}",
                 m.reach_step.map_or("never".into(), |s| s.to_string())
             );
+            crate::outln!("tail position error    {:.4} m (median over the last 75 %)", m.tail_pos_err_m);
+            crate::outln!("bounded                {}", bounded_cell(&m));
             crate::outln!("constraint violations  {}", m.constraint_violations);
         }
         for line in power_lines(power.as_ref()) {

@@ -65,6 +65,11 @@ pub struct SimArgs {
     /// Write PNG and SVG figures into this folder.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// A run counts as bounded when its planar error stays within M metres over the last 75 % of
+    /// the run (beside the reach criterion, which needs convergence).
+    #[arg(long, value_name = "M", default_value_t = obqac_core::analysis::metrics::BOUNDED_WITHIN_M,
+          value_parser = crate::args::bounded_within)]
+    pub bounded_within: f64,
 }
 
 pub(crate) fn parse_start(s: &str) -> Result<(f64, f64, f64), String> {
@@ -122,8 +127,11 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
     let n = args.trials as usize;
     let bar = progress(n);
     let make = || spec.build(limits, ts).expect("built once above");
-    let trials = run_trials(make, &setup, &exp.sim, start, n, args.seed, &|| bar.inc(1));
+    let mut trials = run_trials(make, &setup, &exp.sim, start, n, args.seed, &|| bar.inc(1));
     bar.finish_and_clear();
+    for t in &mut trials {
+        t.metrics.judge_bounded(args.bounded_within);
+    }
 
     if let Some(path) = &args.csv {
         write_csv(path, &trials[0].log)

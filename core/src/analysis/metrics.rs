@@ -12,6 +12,12 @@ pub const REACH_POS_M: f64 = 0.05;
 pub const REACH_HEADING_RAD: f64 = 0.05;
 /// Tolerance of the constraint-violation count.
 pub const VIOLATION_TOL: f64 = 1e-9;
+/// Default bound of the bounded-error criterion, m: the planar error must stay within it over the
+/// tail of the run. The reach criterion asks for convergence; this one asks only that the error
+/// stays low, which is what the paper claims of its RL agent ("low but does not converge to zero").
+pub const BOUNDED_WITHIN_M: f64 = 0.5;
+/// Share of the run the bounded-error criterion and the tail error look at: its last 75 %.
+pub const TAIL_SHARE: f64 = 0.75;
 
 /// One control step as logged: the command of step k and the pose it led to, against `P_{k+1}`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -85,6 +91,14 @@ pub struct Metrics {
     pub final_pos_err_m: f64,
     /// First step after which position error < 0.05 m and heading error < 0.05 rad to the end.
     pub reach_step: Option<usize>,
+    /// Median planar position error over the last 75 % of the run ([`tail`]), m.
+    pub tail_pos_err_m: f64,
+    /// Largest planar position error over the last 75 % of the run, m.
+    pub tail_max_pos_err_m: f64,
+    /// The planar error stays within `bounded_within_m` over the last 75 % of the run.
+    pub bounded: bool,
+    /// The bound `bounded` was judged against, m ([`BOUNDED_WITHIN_M`] unless chosen).
+    pub bounded_within_m: f64,
     /// Compute time per step.
     pub step_time_ns: Timing,
     /// Largest |u| per axis.
@@ -123,6 +137,9 @@ pub fn compute(log: &[StepRecord], limits: &Limits, ts: f64, u_start: Control) -
 
     let mut times: Vec<u64> = log.iter().map(|r| r.compute_ns).collect();
     times.sort_unstable();
+    let mut tail_err: Vec<f64> = tail(log).iter().map(StepRecord::pos_err).collect();
+    tail_err.sort_by(f64::total_cmp);
+    let tail_max = tail_err.last().copied().unwrap_or(f64::NAN);
 
     let (mut max_u, mut max_a, mut violations) = ([0.0f64; 4], [0.0f64; 4], Violations::default());
     let mut prev = u_start;
@@ -146,6 +163,10 @@ pub fn compute(log: &[StepRecord], limits: &Limits, ts: f64, u_start: Control) -
         max_pos_err_after_reach_m: max_after,
         final_pos_err_m: log.last().map_or(f64::NAN, StepRecord::pos_err),
         reach_step,
+        tail_pos_err_m: median_sorted(&tail_err),
+        tail_max_pos_err_m: tail_max,
+        bounded: is_bounded(tail_max, BOUNDED_WITHIN_M),
+        bounded_within_m: BOUNDED_WITHIN_M,
         step_time_ns: Timing {
             p50: percentile_sorted(&times, 50.0),
             p99: percentile_sorted(&times, 99.0),
@@ -157,6 +178,30 @@ pub fn compute(log: &[StepRecord], limits: &Limits, ts: f64, u_start: Control) -
         violations,
         fallbacks: log.iter().filter(|r| r.fallback).count() as u64,
     }
+}
+
+impl Metrics {
+    /// Judges the bounded-error criterion against `within_m` instead of the default bound.
+    pub fn judge_bounded(&mut self, within_m: f64) {
+        self.bounded = is_bounded(self.tail_max_pos_err_m, within_m);
+        self.bounded_within_m = within_m;
+    }
+}
+
+/// True when a run's largest tail error is within `within_m` (false for an empty run).
+fn is_bounded(tail_max: f64, within_m: f64) -> bool {
+    tail_max <= within_m
+}
+
+/// The last [`TAIL_SHARE`] of a run's steps: what remains once the approach from the start is over.
+pub fn tail(log: &[StepRecord]) -> &[StepRecord] {
+    let skip = ((1.0 - TAIL_SHARE) * log.len() as f64).floor() as usize;
+    &log[skip.min(log.len())..]
+}
+
+/// Median by nearest rank (as [`percentile_sorted`]) of an already sorted slice; NaN when empty.
+fn median_sorted(sorted: &[f64]) -> f64 {
+    if sorted.is_empty() { f64::NAN } else { sorted[sorted.len().div_ceil(2) - 1] }
 }
 
 /// 1-based step count after which the errors stay below the thresholds, or `None`.
@@ -232,6 +277,29 @@ mod tests {
         assert_eq!(reach_step(&[on, head, on]), Some(3));
         assert_eq!(reach_step(&[on]), Some(1));
         assert_eq!(reach_step(&[]), None);
+    }
+
+    #[test]
+    fn the_bounded_criterion_looks_at_the_last_three_quarters() {
+        // Eight steps: the first two far off (the approach), then errors 0.1 .. 0.6 m.
+        let at = |k: usize, err: f64| rec(k, [0.0, err, 0.0, 0.0], [0.0; 4], [0.0; 4], 0);
+        let mut log = vec![at(0, 3.0), at(1, 2.0)];
+        log.extend((0..6).map(|i| at(i + 2, 0.1 * (i + 1) as f64)));
+        let limits = Limits { velocity_max: [1.0; 4], accel_max: [5.0; 4] };
+        let mut m = compute(&log, &limits, 0.1, Control::zeros());
+        assert_eq!(tail(&log).len(), 6);
+        assert!(
+            (m.tail_max_pos_err_m - 0.6).abs() < 1e-12 && (m.tail_pos_err_m - 0.3).abs() < 1e-12,
+            "{m:?}"
+        );
+        assert!(!m.bounded && m.bounded_within_m == BOUNDED_WITHIN_M, "0.6 m is beyond 0.5 m");
+        m.judge_bounded(0.61);
+        assert!(m.bounded && m.bounded_within_m == 0.61);
+        // A third step off in the tail breaks it, whatever the rest does.
+        log[3] = at(3, 5.0);
+        assert!(!compute(&log, &limits, 0.1, Control::zeros()).bounded);
+        let empty = compute(&[], &limits, 0.1, Control::zeros());
+        assert!(!empty.bounded && empty.tail_pos_err_m.is_nan());
     }
 
     #[test]

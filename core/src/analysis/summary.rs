@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use super::metrics::Metrics;
+use super::metrics::{BOUNDED_WITHIN_M, Metrics};
 
 /// Mean, spread and percentiles of one figure over trials.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -58,6 +58,10 @@ pub struct Summary {
     pub trials: usize,
     /// Trials that reached the path.
     pub reached: usize,
+    /// Trials whose planar error stayed within `bounded_within_m` over the last 75 % of the run.
+    pub bounded: usize,
+    /// The bound of `bounded`, m.
+    pub bounded_within_m: f64,
     /// Control effort.
     #[serde(rename = "Pi")]
     pub pi: Option<Stat>,
@@ -74,6 +78,10 @@ pub struct Summary {
     pub final_pos_err_m: Option<Stat>,
     /// Reach step over the trials that reached.
     pub reach_step: Option<Stat>,
+    /// Tail error (median planar error over the last 75 % of each run).
+    pub tail_pos_err_m: Option<Stat>,
+    /// Largest planar error over the last 75 % of each run.
+    pub tail_max_pos_err_m: Option<Stat>,
     /// Median step time per trial.
     pub step_time_p50_ns: Option<Stat>,
     /// 99th-percentile step time per trial.
@@ -94,6 +102,8 @@ impl Summary {
         Self {
             trials: m.len(),
             reached: m.iter().filter(|x| x.reach_step.is_some()).count(),
+            bounded: m.iter().filter(|x| x.bounded).count(),
+            bounded_within_m: m.first().map_or(BOUNDED_WITHIN_M, |x| x.bounded_within_m),
             pi: stat(&|x| x.pi),
             xi: stat(&|x| x.xi),
             psi: stat(&|x| x.psi),
@@ -101,6 +111,8 @@ impl Summary {
             max_pos_err_after_reach_m: stat(&|x| x.max_pos_err_after_reach_m),
             final_pos_err_m: stat(&|x| x.final_pos_err_m),
             reach_step: stat(&|x| x.reach_step.map_or(f64::NAN, |s| s as f64)),
+            tail_pos_err_m: stat(&|x| x.tail_pos_err_m),
+            tail_max_pos_err_m: stat(&|x| x.tail_max_pos_err_m),
             step_time_p50_ns: stat(&|x| x.step_time_ns.p50 as f64),
             step_time_p99_ns: stat(&|x| x.step_time_ns.p99 as f64),
             step_time_max_ns: stat(&|x| x.step_time_ns.max as f64),

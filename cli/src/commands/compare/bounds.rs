@@ -59,6 +59,7 @@ pub(super) fn bounds(
     exp: &Experiment,
     warm: &[Option<(String, RunResult)>],
     results: &[ControllerResult],
+    bounded_within_m: f64,
     bar: &ProgressBar,
 ) -> anyhow::Result<CompareBound> {
     use rayon::prelude::*;
@@ -70,7 +71,8 @@ pub(super) fn bounds(
         .map(|(i, w)| {
             let (label, run) = w.as_ref().context("no controller run to warm-start the bound")?;
             let xis = results.iter().map(|r| (r.label.as_str(), r.metrics[i].xi));
-            let (record, _) = bound_of_start(exp, i, (label, run), xis, &params)?;
+            let (mut record, _) = bound_of_start(exp, i, (label, run), xis, &params)?;
+            record.bound.judge_bounded(bounded_within_m);
             bar.inc(1);
             Ok(record)
         })

@@ -18,11 +18,12 @@ pub use self::bounds::{CompareBound, XiOverBound};
 use self::bounds::{bounds, keep_warm_starts, set_ratios};
 pub use self::summary::ControllerResult;
 use self::summary::summarise;
-use self::table::{Style, report, sweep_report};
+use self::table::{Style, report, speed_report, sweep_report};
 use super::controllers::{self, ControllerToken};
 use super::load_config;
 use super::output::emit;
-use crate::plots::plot_compare;
+use super::sweep::{Outcome, SpeedRow, StartKind, Sweep, SweepRow, series, speed_experiments};
+use crate::plots::{plot_compare, plot_sweep};
 use crate::trials::run_trials;
 use obqac_core::control::{ControllerSpec, Limits};
 use obqac_core::sim::run::Start;
@@ -60,10 +61,25 @@ pub struct CompareArgs {
     /// folder.
     #[arg(long)]
     pub plot: Option<PathBuf>,
-    /// Also run every controller from these start distances (m, comma-separated; ring starts,
-    /// random bearing and heading) and print the share of trials that end on the path.
+    /// Also run every controller from these start distances (m, comma-separated; see
+    /// `--start-kind`) and print the share of trials that end on the path and that stay bounded.
     #[arg(long, value_delimiter = ',', value_name = "D1,D2,...")]
     pub start_distance: Vec<f64>,
+    /// How `--start-distance` draws its starts: `ring` (D metres from P_0, random bearing and
+    /// heading) or `gaussian` (P_0 plus normal noise of standard deviation D on x and y, heading
+    /// along the path: the authors' near starts).
+    #[arg(long, value_enum, default_value_t = StartKind::Ring)]
+    pub start_kind: StartKind,
+    /// Also run every controller at these reference speeds (m/s, comma-separated; the scenario's
+    /// own starts) and print the share of trials that stay bounded. Each must be below the
+    /// scenario's velocity box.
+    #[arg(long, value_delimiter = ',', value_name = "V1,V2,...")]
+    pub speeds: Vec<f64>,
+    /// A run counts as bounded when its planar error stays within M metres over the last 75 % of
+    /// the run (beside the reach criterion, which needs convergence).
+    #[arg(long, value_name = "M", default_value_t = obqac_core::analysis::metrics::BOUNDED_WITHIN_M,
+          value_parser = crate::args::bounded_within)]
+    pub bounded_within: f64,
     /// Worker threads (default: one per core). `--jobs 1` gives the cleanest compute timings.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
     pub jobs: Option<u64>,
@@ -94,6 +110,16 @@ pub struct CompareJson<'a> {
     /// The `--start-distance` sweep (absent without it).
     #[serde(skip_serializing_if = "super::sweep::no_rows")]
     pub start_distance_sweep: &'a [super::sweep::SweepRow],
+    /// The `--speeds` sweep (absent without it).
+    #[serde(skip_serializing_if = "super::sweep::no_rows")]
+    pub speed_sweep: &'a [super::sweep::SpeedRow],
+}
+
+/// The sweeps' results.
+#[derive(Debug, Default)]
+struct Sweeps {
+    distances: Vec<SweepRow>,
+    speeds: Vec<SpeedRow>,
 }
 
 /// Runs `obqac compare`.
@@ -104,15 +130,20 @@ pub fn run(args: &CompareArgs) -> Result<(), super::CliError> {
     exp.check_size(args.trials).map_err(super::CliError::usage)?;
     let specs = specs(args, &exp).map_err(usage)?;
     super::sweep::check(&args.start_distance).map_err(super::CliError::Usage)?;
-    compare(args, &exp, &specs).map_err(super::CliError::Runtime)
+    let speed_exps = speed_experiments(&exp, &args.speeds).map_err(super::CliError::Usage)?;
+    compare(args, &exp, &specs, &speed_exps).map_err(super::CliError::Runtime)
 }
 
 /// Runs every controller on the same starts and prints the outcome.
-fn compare(args: &CompareArgs, exp: &Experiment, specs: &[ControllerSpec]) -> anyhow::Result<()> {
+fn compare(
+    args: &CompareArgs,
+    exp: &Experiment,
+    specs: &[ControllerSpec],
+    speed_exps: &[Experiment],
+) -> anyhow::Result<()> {
     let pool = thread_pool(args.jobs)?;
-    let bar = progress(
-        args.trials as usize * (specs.len() * (1 + args.start_distance.len()) + usize::from(args.bound)),
-    );
+    let points = 1 + args.start_distance.len() + args.speeds.len();
+    let bar = progress(args.trials as usize * (specs.len() * points + usize::from(args.bound)));
     let mut results = Vec::with_capacity(specs.len());
     // Trial 0 of every controller, kept for the figures.
     let mut first_runs = Vec::new();
@@ -133,20 +164,54 @@ fn compare(args: &CompareArgs, exp: &Experiment, specs: &[ControllerSpec]) -> an
     }
     let bound = if args.bound {
         bar.set_message("bound");
-        let b = pool.install(|| bounds(exp, &warm, &results, &bar))?;
+        let b = pool.install(|| bounds(exp, &warm, &results, args.bounded_within, &bar))?;
         set_ratios(&mut results, &b);
         Some(b)
     } else {
         None
     };
-    let sweep = pool.install(|| {
-        super::sweep::run(exp, &labelled, &args.start_distance, args.trials as usize, args.seed, &bar)
+    let sweep = Sweep {
+        tokens: &args.controllers,
+        trials: args.trials as usize,
+        seed: args.seed,
+        bounded_within_m: args.bounded_within,
+        bar: &bar,
+    };
+    let sweeps = pool.install(|| -> anyhow::Result<Sweeps> {
+        Ok(Sweeps {
+            distances: sweep.start_distances(exp, args.start_kind, &args.start_distance)?,
+            speeds: sweep.speeds(speed_exps)?,
+        })
     })?;
     bar.finish_and_clear();
     if let Some(dir) = &args.plot {
         plot(dir, exp, &first_runs, &results)?;
+        plot_sweeps(dir, args, &sweeps)?;
     }
-    print(args, exp, &results, bound.as_ref(), &sweep)
+    print(args, exp, &results, bound.as_ref(), &sweeps)
+}
+
+/// The sweeps' figures (`sweep_start_distance`, `sweep_speed`; PNG and SVG), when they ran.
+fn plot_sweeps(dir: &std::path::Path, args: &CompareArgs, sweeps: &Sweeps) -> anyhow::Result<()> {
+    let within = args.bounded_within;
+    let mut files = Vec::new();
+    if !sweeps.distances.is_empty() {
+        let points: Vec<(f64, &Outcome)> =
+            sweeps.distances.iter().map(|r| (r.start_distance_m, &r.outcome)).collect();
+        let x_desc = match args.start_kind {
+            StartKind::Ring => "start distance from P_0 (m), ring starts",
+            StartKind::Gaussian => "start standard deviation σ (m), Gaussian starts",
+        };
+        files.extend(plot_sweep(dir, "sweep_start_distance", x_desc, within, &series(&points))?);
+    }
+    if !sweeps.speeds.is_empty() {
+        let points: Vec<(f64, &Outcome)> = sweeps.speeds.iter().map(|r| (r.speed_mps, &r.outcome)).collect();
+        files.extend(plot_sweep(dir, "sweep_speed", "reference speed (m/s)", within, &series(&points))?);
+    }
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+    Ok(())
 }
 
 /// The comparison figures: metrics over k and the OBQAC/LQR profiles of trial 0, and the Pareto
@@ -202,8 +267,12 @@ fn run_controller(
     let make = || spec.build(limits, ts).expect("built once in specs()");
     let t0 = Instant::now();
     let n = args.trials as usize;
-    let trials = run_trials(make, &setup, &exp.sim, Start::Random, n, args.seed, &|| bar.inc(1));
-    (trials, t0.elapsed().as_secs_f64())
+    let mut trials = run_trials(make, &setup, &exp.sim, Start::Random, n, args.seed, &|| bar.inc(1));
+    let wall = t0.elapsed().as_secs_f64();
+    for t in &mut trials {
+        t.metrics.judge_bounded(args.bounded_within);
+    }
+    (trials, wall)
 }
 
 fn progress(n: usize) -> ProgressBar {
@@ -223,7 +292,7 @@ fn print(
     exp: &Experiment,
     results: &[ControllerResult],
     bound: Option<&CompareBound>,
-    sweep: &[super::sweep::SweepRow],
+    sweeps: &Sweeps,
 ) -> anyhow::Result<()> {
     let text = if args.json {
         let doc = CompareJson {
@@ -234,12 +303,15 @@ fn print(
             ts: exp.ts(),
             controllers: results,
             bound,
-            start_distance_sweep: sweep,
+            start_distance_sweep: &sweeps.distances,
+            speed_sweep: &sweeps.speeds,
         };
         serde_json::to_string_pretty(&doc)? + "\n"
     } else {
         let style = if args.markdown { Style::Markdown } else { Style::Plain };
-        report(args, exp, results, bound, style) + &sweep_report(sweep, style)
+        report(args, exp, results, bound, style)
+            + &sweep_report(&sweeps.distances, style)
+            + &speed_report(&sweeps.speeds, style)
     };
     emit(&text).context("writing to standard output")
 }
@@ -271,6 +343,9 @@ mod tests {
             markdown: true,
             plot: None,
             start_distance: vec![],
+            start_kind: StartKind::Ring,
+            speeds: vec![],
+            bounded_within: 0.5,
             jobs: Some(1),
             bound: false,
         };

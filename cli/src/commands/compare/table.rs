@@ -4,7 +4,7 @@
 use super::CompareArgs;
 use super::bounds::CompareBound;
 use super::summary::ControllerResult;
-use crate::commands::sweep::{self, SweepRow};
+use crate::commands::sweep::{self, Outcome, SpeedRow, StartKind, SweepRow};
 use obqac_core::analysis::summary::{Stat, Summary};
 use obqac_core::sim::Experiment;
 
@@ -41,6 +41,8 @@ pub(super) fn report(
         "final err [m]",
         "reached",
         "reach step, median [p5, p95]",
+        "bounded",
+        "tail err [m]",
         "violations / trial",
         "step p50 [us]",
         "step p99 [us]",
@@ -55,6 +57,11 @@ pub(super) fn report(
         rows.push(bound_row(&b.summary));
     }
     out += &render(&head, &rows, style);
+    out += &format!(
+        "\nbounded: trials whose planar error stays within {} m over the last 75 % of the run; tail err: \
+         the median planar error over those steps\n",
+        args.bounded_within
+    );
     if let Some(b) = bound {
         out += &bound_note(b);
     }
@@ -78,18 +85,47 @@ pub(super) fn report(
     out
 }
 
-/// The `--start-distance` table (empty without the sweep).
+/// The `--start-distance` tables (empty without the sweep).
 pub(super) fn sweep_report(sweep: &[SweepRow], style: Style) -> String {
-    if sweep.is_empty() {
-        return String::new();
-    }
+    let Some(first) = sweep.first() else { return String::new() };
     let (head, rows) = sweep::table(sweep);
-    let head: Vec<&str> = head.iter().map(String::as_str).collect();
-    format!(
+    let columns = head[1..].to_vec();
+    let mut out = format!(
         "\ntrials on the path at the end (planar error <= {} m over the last quarter of the run), by start distance:\n{}",
         sweep::ON_PATH_M,
-        render(&head, &rows, style)
+        render(&strs(&head), &rows, style)
+    );
+    let outcomes: Vec<&Outcome> = sweep.iter().map(|r| &r.outcome).collect();
+    let (head, rows) = sweep::bounded_table(columns, &outcomes);
+    let kind = match first.start {
+        StartKind::Ring => "ring starts: D m from P_0, random bearing and heading",
+        StartKind::Gaussian => {
+            "Gaussian starts: P_0 plus noise of sigma D on x and y, heading along the path"
+        }
+    };
+    out += &format!(
+        "\ntrials bounded (planar error <= {} m over the last 75 % of the run; median tail error), by start ({kind}):\n{}",
+        first.bounded_within_m,
+        render(&strs(&head), &rows, style)
+    );
+    out
+}
+
+/// The `--speeds` table (empty without the sweep).
+pub(super) fn speed_report(sweep: &[SpeedRow], style: Style) -> String {
+    let Some(first) = sweep.first() else { return String::new() };
+    let columns = sweep.iter().map(|r| format!("{} m/s", r.speed_mps)).collect();
+    let outcomes: Vec<&Outcome> = sweep.iter().map(|r| &r.outcome).collect();
+    let (head, rows) = sweep::bounded_table(columns, &outcomes);
+    format!(
+        "\ntrials bounded (planar error <= {} m over the last 75 % of the run; median tail error), by reference speed:\n{}",
+        first.bounded_within_m,
+        render(&strs(&head), &rows, style)
     )
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
 }
 
 fn main_row(r: &ControllerResult) -> Vec<String> {
@@ -116,6 +152,8 @@ fn tracking_cells(label: &str, s: &Summary) -> Vec<String> {
         pm(&s.final_pos_err_m, 3),
         format!("{}/{}", s.reached, s.trials),
         reach,
+        format!("{}/{}", s.bounded, s.trials),
+        pm(&s.tail_pos_err_m, 3),
         s.constraint_violations.map_or("-".into(), |st| format!("{:.1}", st.mean)),
     ]
 }
