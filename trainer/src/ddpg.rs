@@ -191,8 +191,11 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let cfg = DdpgConfig { gamma: 0.99, tau: 1e-3, actor_lr: 1e-4, critic_lr: 1e-3 };
         let agent = Ddpg::new(cfg, &mut rng).unwrap();
-        let scaling =
-            obqac_core::control::rl::policy::Scaling { observation: [1.0; 4], action_max_mps2: 1.0 };
+        let scaling = obqac_core::control::rl::policy::Scaling {
+            observation: [1.0; 4],
+            action_max_mps2: 1.0,
+            error_to: Default::default(),
+        };
         let core = obqac_core::control::rl::policy::Actor::new(&agent.actor_weights().unwrap(), &scaling);
         let obs = [0.3f32, -0.2, 0.3, 0.05];
         let s = Tensor::from_vec(obs.to_vec(), (1, OBS), &Device::Cpu).unwrap();

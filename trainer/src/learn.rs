@@ -10,7 +10,7 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::ddpg::{Batch, Ddpg, DdpgConfig, Losses};
 use crate::env::{Env, EnvConfig, REACH_M};
 pub use obqac::train::EpisodeRecord;
-use obqac_core::control::rl::policy::{self, Actor, OBS, PolicyFile, Scaling, TrainingSettings};
+use obqac_core::control::rl::policy::{self, Actor, ErrorTo, OBS, PolicyFile, Scaling, TrainingSettings};
 
 /// Everything a run depends on.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,10 +92,15 @@ fn stream(seed: u64, purpose: u64) -> ChaCha8Rng {
 impl TrainConfig {
     /// Network input = observation times this.
     pub fn scaling(&self) -> Scaling {
-        let e = 1.0 / self.env.start_error_max.max(1e-3);
+        // Normal starts: three standard deviations stand for the uniform law's bound.
+        let spread =
+            if self.env.start_sigma > 0.0 { 3.0 * self.env.start_sigma } else { self.env.start_error_max };
+        let e = 1.0 / spread.max(1e-3);
+        let error_to = if self.env.error_to_next { ErrorTo::Next } else { ErrorTo::Current };
         Scaling {
             observation: [e, 1.0 / self.env.velocity_max, e, 1.0],
             action_max_mps2: self.env.action_max,
+            error_to,
         }
     }
 
@@ -108,6 +113,8 @@ impl TrainConfig {
             ts: self.env.ts,
             velocity_max_mps: self.env.velocity_max,
             start_error_max_m: self.env.start_error_max,
+            start_sigma_m: self.env.start_sigma,
+            curvature_max_per_m: self.env.curvature_max,
             ref_speed_max_mps: self.env.ref_speed_max,
             kd: self.env.kd,
             kc: self.env.kc,

@@ -46,6 +46,11 @@ fn check(name: &str, v: f64, lo: f64, hi: f64) -> Result<f64, CliError> {
     }
 }
 
+/// `v` in `[0, hi]`, 0 meaning the option is off.
+fn check_off(name: &str, v: f64, hi: f64) -> Result<f64, CliError> {
+    if v == 0.0 { Ok(0.0) } else { check(name, v, 0.0, hi) }
+}
+
 /// The run's settings from the scenario, the configuration and the flags.
 pub fn config(a: &TrainRlArgs) -> Result<TrainConfig, CliError> {
     let user = load_config(a.config.as_ref())?;
@@ -55,10 +60,16 @@ pub fn config(a: &TrainRlArgs) -> Result<TrainConfig, CliError> {
     let env = EnvConfig {
         ts: exp.ts(),
         velocity_max: limits.velocity_max[1],
-        action_max: limits.accel_max[1],
+        action_max: match a.action_max {
+            Some(v) => check("action-max", v, 0.0, limits.accel_max[1])?,
+            None => limits.accel_max[1],
+        },
         episode_steps: a.episode_steps,
         start_error_max: check("start-error", a.start_error, 0.0, 100.0)?,
+        start_sigma: check_off("start-sigma", a.start_sigma, 100.0)?,
         ref_speed_max: exp.control.path.speed_mps,
+        curvature_max: check_off("curvature-max", a.curvature_max, 100.0)?,
+        error_to_next: a.error_to == obqac::commands::train::ErrorTo::Next,
         kd: 5.0,
         kc: 0.001,
     };

@@ -19,6 +19,15 @@ pub enum TrainCommand {
     Rl(TrainRlArgs),
 }
 
+/// `obqac train rl --error-to`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ErrorTo {
+    /// `q_k - P_k`.
+    Current,
+    /// `q_k - P_{k+1}`.
+    Next,
+}
+
 /// Arguments of `obqac train rl`. The defaults are the authors' settings where they are known
 /// (README, "The RL baseline").
 #[derive(Args, Debug, Clone)]
@@ -55,6 +64,22 @@ pub struct TrainRlArgs {
     /// Initial error drawn in [-E, E], m.
     #[arg(long, default_value_t = 1.0)]
     pub start_error: f64,
+    /// Initial error drawn from a normal law of this standard deviation instead of --start-error,
+    /// m (the authors' starts near the path: 0.15); 0: off.
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    pub start_sigma: f64,
+    /// Acceleration of the action 1, m/s^2, at most the [limits] x rate (default: that rate; the
+    /// authors' agent: 0.15).
+    #[arg(long, value_name = "A")]
+    pub action_max: Option<f64>,
+    /// The error the agent observes: to the reference now (`current`, P_k) or after the step
+    /// (`next`, P_{k+1}, the authors'); recorded in the policy file, the controller follows it.
+    #[arg(long, value_enum, default_value_t = ErrorTo::Current)]
+    pub error_to: ErrorTo,
+    /// Train on references that turn as a non-turning body sees a curve: per episode a curvature
+    /// drawn in [0, K] 1/m and a random phase; 0: straight references only.
+    #[arg(long, value_name = "K", default_value_t = 0.0)]
+    pub curvature_max: f64,
     /// Greedy evaluation every this many episodes.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     pub eval_every: u64,

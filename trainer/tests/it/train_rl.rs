@@ -30,8 +30,13 @@ fn dir(name: &str) -> PathBuf {
 /// Trains 6 episodes of 200 steps with an update every step into `dir` on `threads` threads;
 /// returns the policy path.
 fn tiny_run(dir: &Path, seed: &str, threads: &str) -> PathBuf {
+    tiny_run_with(dir, seed, threads, &[])
+}
+
+/// [`tiny_run`] with more flags.
+fn tiny_run_with(dir: &Path, seed: &str, threads: &str, extra: &[&str]) -> PathBuf {
     let out = dir.join("policy.toml");
-    let o = obqac(&[
+    let base = [
         "train",
         "rl",
         "--episodes",
@@ -48,7 +53,9 @@ fn tiny_run(dir: &Path, seed: &str, threads: &str) -> PathBuf {
         threads,
         "--out",
         out.to_str().unwrap(),
-    ]);
+    ];
+    let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
+    let o = obqac(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     out
 }
@@ -89,6 +96,25 @@ fn a_tiny_run_learns_writes_and_reproduces_its_policy() {
     let o = obqac(&["sim", "--scenario", "field-circle", "--config", cfg.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("\"controller\": \"rl\""));
+}
+
+#[test]
+fn the_authors_training_set_up_is_recorded_in_the_policy_file() {
+    let d = dir("authors");
+    let authors =
+        ["--start-sigma", "0.15", "--action-max", "0.15", "--error-to", "next", "--curvature-max", "2"];
+    let policy = tiny_run_with(&d, "5", "1", &authors);
+    let p = PolicyFile::load(&policy).unwrap();
+    assert_eq!((p.training.start_sigma_m, p.training.curvature_max_per_m), (0.15, 2.0));
+    assert_eq!(p.scaling.action_max_mps2, 0.15);
+    assert_eq!(p.scaling.error_to, obqac_core::control::rl::policy::ErrorTo::Next);
+    // Without the options the file says nothing of them (older files read the same).
+    let plain = std::fs::read_to_string(tiny_run(&dir("authors_plain"), "5", "1")).unwrap();
+    assert!(!plain.contains("start_sigma_m") && !plain.contains("error_to"), "{}", &plain[..600]);
+    // Above the scenario's rate box the action bound is refused, naming the flag.
+    let o = obqac(&["train", "rl", "--episodes", "1", "--action-max", "0.3", "--out", "/nonexistent/p.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--action-max = 0.3"));
 }
 
 #[test]

@@ -95,6 +95,8 @@ pub struct Rl {
     actor: Arc<Actor>,
     limits: Limits,
     ts: f64,
+    /// The reference sample the error is taken to (the policy file's `error_to`).
+    target: usize,
     /// Integrals of the body x and y errors, m s.
     integral: [f64; 2],
 }
@@ -102,7 +104,8 @@ pub struct Rl {
 impl Rl {
     /// A controller running `policy` at period `ts` within `limits`.
     pub fn new(policy: &RlPolicy, limits: Limits, ts: f64) -> Self {
-        Self { actor: policy.actor.clone(), limits, ts, integral: [0.0; 2] }
+        let target = policy.file.scaling.error_to.index();
+        Self { actor: policy.actor.clone(), limits, ts, target, integral: [0.0; 2] }
     }
 }
 
@@ -120,7 +123,7 @@ impl Controller for Rl {
     }
 
     fn step(&mut self, input: &StepInput<'_>) -> StepOutput {
-        let (q, r) = (&input.q, &input.reference[0]);
+        let (q, r) = (&input.q, &input.reference[self.target.min(input.reference.len() - 1)]);
         let adm = self.limits.admissible(&input.u_prev, self.ts);
         let (dx, dy) = (q[1] - r[1], q[2] - r[2]);
         let (s, c) = q[THETA].sin_cos();
@@ -180,6 +183,25 @@ mod tests {
             q = crate::model::step(&q, &out.u, 0.05);
             u = out.u;
         }
+    }
+
+    #[test]
+    fn the_policy_file_chooses_the_reference_sample_of_the_error() {
+        let current = RlPolicy::shipped().unwrap();
+        let mut file = current.file.clone();
+        file.scaling.error_to = policy::ErrorTo::Next;
+        let next = RlPolicy::new(file, "next").unwrap();
+        let q = State::new(0.0, 0.0, 0.0, 0.29);
+        let (p0, p1) = (State::new(0.0, 0.3, 0.1, 0.29), State::new(0.0, 0.32, 0.12, 0.29));
+        let u = Control::zeros();
+        let step = |p: &RlPolicy, reference: &[State]| {
+            Rl::new(p, Limits::default(), 0.05).step(&input(q, reference, u)).u
+        };
+        assert_eq!(step(&next, &[p0, p1]), step(&current, &[p1, p1]));
+        assert_ne!(step(&next, &[p0, p1]), step(&current, &[p0, p1]));
+        let text = next.file.to_text();
+        assert!(text.contains("error_to = \"next\""), "recorded in the file");
+        assert!(!current.file.to_text().contains("error_to"), "older files keep their text");
     }
 
     #[test]

@@ -65,6 +65,35 @@ pub struct Scaling {
     pub observation: [f64; OBS],
     /// The acceleration that the actor's tanh output 1 stands for, m/s^2.
     pub action_max_mps2: f64,
+    /// Which reference sample the error `e` is taken to (absent in older files: `"current"`).
+    #[serde(default, skip_serializing_if = "ErrorTo::is_current")]
+    pub error_to: ErrorTo,
+}
+
+/// The reference sample of the observed error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorTo {
+    /// `q_k - P_k`: our first training set-up.
+    #[default]
+    Current,
+    /// `q_k - P_{k+1}`: where the reference will be when the command has acted (the authors').
+    Next,
+}
+
+impl ErrorTo {
+    /// True for the default (so files that do not use the option keep their text).
+    pub fn is_current(&self) -> bool {
+        *self == ErrorTo::Current
+    }
+
+    /// Index of the sample in a reference window starting at `P_k`.
+    pub fn index(self) -> usize {
+        match self {
+            ErrorTo::Current => 0,
+            ErrorTo::Next => 1,
+        }
+    }
 }
 
 /// The settings that produced the policy (recorded so a policy can be reproduced and judged).
@@ -83,8 +112,18 @@ pub struct TrainingSettings {
     pub ts: f64,
     /// Velocity box of the 1-D training plant, m/s.
     pub velocity_max_mps: f64,
-    /// Initial error drawn uniformly in `[-start_error_max_m, start_error_max_m]`, m.
+    /// Initial error drawn uniformly in `[-start_error_max_m, start_error_max_m]`, m (unless
+    /// `start_sigma_m` is set).
     pub start_error_max_m: f64,
+    /// When positive: initial error drawn from a normal law of this standard deviation instead,
+    /// m (the authors' starts near the path; absent in older files: 0, off).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub start_sigma_m: f64,
+    /// When positive: per episode a curvature drawn in `[0, curvature_max_per_m]`, and the
+    /// reference velocity on the axis turns as a non-turning body sees a curve of that curvature,
+    /// `v_r cos(|v_r| kappa t + phi)`, 1/m (absent in older files: 0, straight references).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub curvature_max_per_m: f64,
     /// Reference speed drawn uniformly in `[-ref_speed_max_mps, ref_speed_max_mps]`, m/s.
     pub ref_speed_max_mps: f64,
     /// Reward: `exp(-kd distance)`.
@@ -113,6 +152,11 @@ pub struct TrainingSettings {
     pub stopped: String,
     /// Success rate of the last greedy evaluation (episodes ending within 0.05 m).
     pub final_success_rate: f64,
+}
+
+/// True for an option left at 0 (so files that do not use it keep their text).
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// The actor's weights as they appear in the file.
