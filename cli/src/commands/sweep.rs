@@ -172,6 +172,9 @@ impl Sweep<'_> {
         kind: StartKind,
         distances: &[f64],
     ) -> anyhow::Result<Vec<SweepRow>> {
+        if distances.is_empty() {
+            return Ok(Vec::new());
+        }
         let specs = controllers::specs(exp, self.tokens, "--controllers")?;
         distances
             .iter()

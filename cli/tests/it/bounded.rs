@@ -150,4 +150,5 @@ fn speeds_above_the_velocity_box_and_bad_bounds_are_refused() {
     refused(&with(&["--bounded-within", "0"]), &["--bounded-within", "(0, 100] m"]);
     refused(&["sim", "--bounded-within", "nan"], &["--bounded-within", "(0, 100] m"]);
     refused(&with(&["--start-kind", "square"]), &["--start-kind", "gaussian", "ring"]);
+    refused(&with(&["--start-kind", "gaussian"]), &["--start-distance"]);
 }

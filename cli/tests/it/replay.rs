@@ -119,5 +119,25 @@ fn replay_reproduces_the_recorded_commands_bit_for_bit() {
     assert_eq!(stats.lateness_ns.max, 50_000);
     assert_eq!(stats.wake_to_publish_ns.p50, 150_000);
     assert_eq!(stats.generations, [1, 2]);
+
+    // the bounded-error criterion of the recorded run, as `obqac report` prints it
+    assert!(m.bounded && m.tail_pos_err_m <= m.tail_max_pos_err_m, "{m:?}");
+    let report = |extra: &[&str]| -> serde_json::Value {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_obqac"))
+            .args(["report", path.to_str().unwrap(), "--json"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let doc = report(&[]);
+    assert_eq!(
+        (doc["metrics"]["bounded"].as_bool(), doc["metrics"]["bounded_within_m"].as_f64()),
+        (Some(true), Some(0.5))
+    );
+    assert_eq!(doc["metrics"]["tail_pos_err_m"].as_f64(), Some(m.tail_pos_err_m));
+    let half = format!("{}", m.tail_max_pos_err_m / 2.0);
+    assert_eq!(report(&["--bounded-within", &half])["metrics"]["bounded"], false, "a tighter bound fails");
     std::fs::remove_dir_all(&dir).unwrap();
 }

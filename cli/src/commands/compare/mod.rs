@@ -68,7 +68,7 @@ pub struct CompareArgs {
     /// How `--start-distance` draws its starts: `ring` (D metres from P_0, random bearing and
     /// heading) or `gaussian` (P_0 plus normal noise of standard deviation D on x and y, heading
     /// along the path: the authors' near starts).
-    #[arg(long, value_enum, default_value_t = StartKind::Ring)]
+    #[arg(long, value_enum, default_value_t = StartKind::Ring, requires = "start_distance")]
     pub start_kind: StartKind,
     /// Also run every controller at these reference speeds (m/s, comma-separated; the scenario's
     /// own starts) and print the share of trials that stay bounded. Each must be below the
