@@ -21,11 +21,7 @@ pub struct Entry {
 
 /// Names of the set hold-cause bits, joined by `+`.
 pub fn cause_names(causes: u32) -> String {
-    let names: Vec<&str> = ControllerStatus::HOLD_CAUSE_NAMES
-        .iter()
-        .filter(|(bit, _)| causes & bit != 0)
-        .map(|(_, n)| *n)
-        .collect();
+    let names = ControllerStatus::hold_cause_names(causes);
     if names.is_empty() { "none".into() } else { names.join("+") }
 }
 

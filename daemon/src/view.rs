@@ -308,12 +308,12 @@ impl From<&CycleRecord> for CycleView {
 
 /// The names of the set hold-cause bits.
 pub fn hold_cause_names(causes: u32) -> Vec<&'static str> {
-    ControllerStatus::HOLD_CAUSE_NAMES.iter().filter(|(bit, _)| causes & bit != 0).map(|(_, n)| *n).collect()
+    ControllerStatus::hold_cause_names(causes)
 }
 
 /// The names of the set warning bits.
 pub fn warning_names(warnings: u8) -> Vec<&'static str> {
-    ControllerStatus::WARNING_NAMES.iter().filter(|(bit, _)| warnings & bit != 0).map(|(_, n)| *n).collect()
+    ControllerStatus::warning_names(warnings)
 }
 
 /// The messages of one cycle, stamped `stamp_ns` (Unix time live, the recording's clock in a file).
@@ -541,6 +541,11 @@ pub const MAX_PATH_POINTS: usize = 4000;
 /// The first lap of `reference` (or the open path), anchored at `anchor` (a `start_pose` path, from
 /// the recorded anchor) or as it is (`None`: absolute), thinned to [`MAX_PATH_POINTS`].
 pub fn path_points(reference: &Reference, anchor: Option<[f64; 4]>) -> Vec<[f64; 3]> {
+    path_poses(reference, anchor).into_iter().map(|p| [p[1], p[2], p[3]]).collect()
+}
+
+/// [`path_points`] with the heading: poses `(theta, x, y, z)`.
+pub fn path_poses(reference: &Reference, anchor: Option<[f64; 4]>) -> Vec<[f64; 4]> {
     let anchored;
     let r = match anchor {
         Some(a) if a.iter().all(|x| x.is_finite()) => {
@@ -551,13 +556,13 @@ pub fn path_points(reference: &Reference, anchor: Option<[f64; 4]>) -> Vec<[f64;
     };
     let lap = (reference.steps_per_lap.ceil() as usize).clamp(1, reference.last_index.max(1));
     let step = lap.div_ceil(MAX_PATH_POINTS).max(1);
-    let mut pts: Vec<[f64; 3]> =
-        (0..=lap).step_by(step).map(|k| r.at(k)).map(|p| [p[1], p[2], p[3]]).collect();
-    let last = r.at(lap);
-    if pts.last() != Some(&[last[1], last[2], last[3]]) {
-        pts.push([last[1], last[2], last[3]]);
+    let pose = |k: usize| -> [f64; 4] { r.at(k).into() };
+    let mut poses: Vec<[f64; 4]> = (0..=lap).step_by(step).map(pose).collect();
+    let last = pose(lap);
+    if poses.last().map(|p| [p[1], p[2], p[3]]) != Some([last[1], last[2], last[3]]) {
+        poses.push(last);
     }
-    pts
+    poses
 }
 
 /// The anchor pose that puts reference sample `k` of the unanchored `reference` at `seen` (the

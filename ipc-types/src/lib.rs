@@ -31,6 +31,14 @@ pub fn mono_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// A [`mono_ns`] stamp of this machine as Unix nanoseconds (the time base of the Foxglove and ROS 2
+/// views): the stamp's age subtracted from the wall clock now.
+pub fn unix_ns_of_mono(mono: u64) -> u64 {
+    let now =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+    now.saturating_sub(mono_ns().saturating_sub(mono))
+}
+
 /// [`mono_ns`] as the core's [`obqac_core::time::Clock`]: the clock the daemon and the tool hand
 /// to the controllers (the NMPC's wall-time cap) and to the simulator's compute-time measurement.
 #[derive(Debug, Default, Clone, Copy)]

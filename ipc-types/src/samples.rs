@@ -517,6 +517,16 @@ impl ControllerStatus {
     /// Names of the warning bits, in bit order.
     pub const WARNING_NAMES: [(u8, &'static str); 2] =
         [(Self::WARN_BATTERY, "battery_low_warn"), (Self::WARN_BATTERY_UNKNOWN, "battery_unknown")];
+
+    /// The names of the set hold-cause bits of `causes`, in bit order.
+    pub fn hold_cause_names(causes: u32) -> Vec<&'static str> {
+        Self::HOLD_CAUSE_NAMES.iter().filter(|(bit, _)| causes & bit != 0).map(|(_, n)| *n).collect()
+    }
+
+    /// The names of the set warning bits of `warnings`, in bit order.
+    pub fn warning_names(warnings: u8) -> Vec<&'static str> {
+        Self::WARNING_NAMES.iter().filter(|(bit, _)| warnings & bit != 0).map(|(_, n)| *n).collect()
+    }
 }
 
 /// The stack's one GNSS quality rank (defined with the other robot facts in the core).

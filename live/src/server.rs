@@ -7,7 +7,7 @@
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use foxglove::{Context, PartialMetadata, RawChannel, WebSocketServerHandle};
 use obqac_core::path::{Anchor, Reference};
@@ -87,8 +87,7 @@ pub struct Live {
 
 /// Monotonic nanoseconds of this machine as Unix nanoseconds (Foxglove's time base).
 fn unix_ns(mono: u64) -> u64 {
-    let now = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
-    now.saturating_sub(mono_ns().saturating_sub(mono))
+    obqac_ipc::unix_ns_of_mono(mono)
 }
 
 impl Live {
