@@ -19,6 +19,7 @@ use obqac_daemon::recorder::RecorderConfig;
 use obqac_daemon::remote::RemoteConfig;
 use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS, Validate};
 use obqac_live::{LIVE_KEYS, LiveConfig};
+use obqac_ros2::{ROS2_KEYS, Ros2Config};
 use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig};
 use obqac_sensors::config_keys as keys;
 use obqac_unitree::bridge::BridgeConfig;
@@ -46,6 +47,7 @@ pub const DECLARATIONS: [&Keys; SECTIONS.len()] = in_sections_order(
         &bridge_keys::FAKE_GO1_KEYS,
         &keys::FAKE_SENSORS_KEYS,
         &LIVE_KEYS,
+        &ROS2_KEYS,
     ],
 );
 
@@ -147,6 +149,11 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
             parsed::<LiveConfig>(file, name),
             LiveConfig::from_file(file).map(drop).map_err(|e| e.to_string()),
         ),
+        // obqac-ros2 holds its rate to the controller's too.
+        "ros2" => also(
+            parsed::<Ros2Config>(file, name),
+            Ros2Config::from_file(file).map(drop).map_err(|e| e.to_string()),
+        ),
         other => Err(format!("section [{other}] has no validator in obqac")),
     }
 }
@@ -218,6 +225,7 @@ mod tests {
         ("fake_sensors", "gps_rate_hz = 10.0"),
         ("recorder", "max_file_mb = 64.0"),
         ("live", "rate_hz = 10.0"),
+        ("ros2", "rate_hz = 10.0"),
         ("remote", "stick_deadband = 0.4"),
         ("geofence", "margin_m = 0.5"),
     ];
@@ -285,6 +293,9 @@ mod tests {
             ("recorder", "max_file_mb = 0.0", "recorder.max_file_mb"),
             ("live", "rate_hz = 25.0", "live.rate_hz"),
             ("live", "bind_addr = \"robot\"", "live.bind_addr"),
+            ("ros2", "rate_hz = 25.0", "ros2.rate_hz"),
+            ("ros2", "namespace = \"obqac\"", "ros2.namespace"),
+            ("ros2", "domain_id = 300", "ros2.domain_id"),
         ] {
             let problems =
                 check_text(&format!("{section}_range"), &format!("[{section}]\n{kv}\n")).unwrap_err();

@@ -31,6 +31,7 @@ pub const SECTIONS: &[&str] = &[
     "fake_sensors",
     "recorder",
     "live",
+    "ros2",
     "remote",
     "geofence",
 ];

@@ -200,3 +200,116 @@ pub fn diagnostics(status: &ControllerStatus, robot: Option<&RobotState>, stamp_
     }
     DiagnosticArray { header: header("", stamp_ns), status: out }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn status() -> ControllerStatus {
+        ControllerStatus {
+            pose: [0.5, 1.0, 2.0, 0.28],
+            reference: [0.6, 1.1, 2.1, 0.28],
+            u: [0.1, 0.3, -0.05, 0.0],
+            state: ControllerState::Tracking as u8,
+            ..ControllerStatus::default()
+        }
+    }
+
+    fn fix() -> GnssFix {
+        GnssFix {
+            quality: 4,
+            lat_deg: 48.1,
+            lon_deg: 11.5,
+            alt_msl_m: 520.0,
+            geoid_sep_m: 47.5,
+            hdop: 0.8,
+            sigma_enu: [0.01, 0.02, 0.03],
+            ..GnssFix::default()
+        }
+    }
+
+    #[test]
+    fn the_pose_is_in_map_and_the_twist_in_base_link_with_the_fix_variances() {
+        let robot = RobotState { odom_velocity: [0.3, -0.05, 0.0], yaw_speed: 0.1, ..RobotState::default() };
+        let o = odometry(&status(), Some(&robot), Some(&fix()), 1_700_000_000_250_000_000);
+        assert_eq!((o.header.frame_id.as_str(), o.child_frame_id.as_str()), (MAP_FRAME, BODY_FRAME));
+        assert_eq!(o.header.stamp, Time { sec: 1_700_000_000, nanosec: 250_000_000 });
+        assert_eq!((o.pose.pose.position.x, o.pose.pose.position.y), (1.0, 2.0));
+        assert!((o.pose.pose.orientation.yaw() - 0.5).abs() < 1e-12);
+        assert!(
+            (o.pose.covariance.0[0] - 1e-4).abs() < 1e-15 && (o.pose.covariance.0[7] - 4e-4).abs() < 1e-15
+        );
+        assert_eq!(o.pose.covariance.0[35], UNKNOWN_VARIANCE, "no heading variance is known");
+        assert_eq!(
+            (o.twist.twist.linear.x, o.twist.twist.linear.y, o.twist.twist.angular.z),
+            (0.3, -0.05, 0.1)
+        );
+        let blind = odometry(&status(), None, None, 0);
+        assert_eq!(blind.twist.twist, Twist::default());
+        assert!(blind.twist.covariance.0.iter().step_by(7).all(|v| *v == UNKNOWN_VARIANCE));
+        assert_eq!(blind.pose.covariance.0[0], UNKNOWN_VARIANCE);
+    }
+
+    #[test]
+    fn a_fix_has_the_ellipsoidal_altitude_and_its_status_from_the_quality() {
+        let f = nav_sat_fix(&fix(), 0);
+        assert_eq!(
+            (f.header.frame_id.as_str(), f.latitude, f.longitude, f.altitude),
+            (GPS_FRAME, 48.1, 11.5, 567.5)
+        );
+        assert_eq!(f.status.status, NavSatStatus::STATUS_GBAS_FIX);
+        assert_eq!(f.position_covariance_type, NavSatFix::COVARIANCE_TYPE_DIAGONAL_KNOWN);
+        assert!((f.position_covariance[8] - 9e-4).abs() < 1e-15);
+        let no_gst = nav_sat_fix(&GnssFix { sigma_enu: [f64::NAN; 3], ..fix() }, 0);
+        assert_eq!(no_gst.position_covariance_type, NavSatFix::COVARIANCE_TYPE_APPROXIMATED);
+        assert!((no_gst.position_covariance[0] - 0.64).abs() < 1e-12);
+        let nothing = nav_sat_fix(&GnssFix { sigma_enu: [f64::NAN; 3], hdop: f64::NAN, ..fix() }, 0);
+        assert_eq!(nothing.position_covariance_type, NavSatFix::COVARIANCE_TYPE_UNKNOWN);
+        for (q, want) in [(0, -1), (1, 0), (2, 2), (4, 2), (5, 2), (9, 1), (6, 0)] {
+            assert_eq!(nav_sat_status(q).status, want, "quality {q}");
+        }
+    }
+
+    #[test]
+    fn the_command_is_the_body_twist_and_the_transform_the_pose() {
+        let c = command(status().u, 0);
+        assert_eq!(c.header.frame_id, BODY_FRAME);
+        assert_eq!((c.twist.linear.x, c.twist.linear.y, c.twist.angular.z), (0.3, -0.05, 0.1));
+        let t = map_to_body(status().pose, 0);
+        assert_eq!((t.header.frame_id.as_str(), t.child_frame_id.as_str()), (MAP_FRAME, BODY_FRAME));
+        assert_eq!((t.transform.translation.x, t.transform.translation.z), (1.0, 0.28));
+        let p = path(&[[0.0, 0.0, 0.0, 0.28], [1.0, 1.0, 0.0, 0.28]], 0);
+        assert_eq!(p.poses.len(), 2);
+        assert!((p.poses[1].pose.orientation.yaw() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn diagnostics_grade_the_state_and_name_the_causes() {
+        let ok = diagnostics(&status(), None, 0);
+        assert_eq!(
+            (ok.status.len(), ok.status[0].level, ok.status[0].message.as_str()),
+            (1, DiagnosticStatus::OK, "tracking")
+        );
+        let held = ControllerStatus {
+            state: ControllerState::Hold as u8,
+            hold_causes: ControllerStatus::HOLD_GNSS_QUALITY | ControllerStatus::HOLD_TILT,
+            ..status()
+        };
+        let robot = RobotState { battery_soc: 20, ..RobotState::default() };
+        let d = diagnostics(
+            &ControllerStatus { warnings: ControllerStatus::WARN_BATTERY, ..held },
+            Some(&robot),
+            0,
+        );
+        assert_eq!(d.status[0].level, DiagnosticStatus::WARN);
+        assert_eq!(d.status[0].message, "hold: gnss_quality+tilt");
+        assert!(d.status[0].values.iter().any(|kv| kv.key == "warnings" && kv.value == "battery_low_warn"));
+        assert_eq!(
+            (d.status[1].level, d.status[1].message.as_str()),
+            (DiagnosticStatus::WARN, "state of charge 20 %")
+        );
+        let fault =
+            diagnostics(&ControllerStatus { state: ControllerState::Fault as u8, ..status() }, None, 0);
+        assert_eq!(fault.status[0].level, DiagnosticStatus::ERROR);
+    }
+}

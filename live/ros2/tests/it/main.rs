@@ -1,0 +1,3 @@
+//! Integration tests of obqac-ros2 (one test binary).
+
+mod golden;
