@@ -1,4 +1,4 @@
-//! `[ros2]`: the ROS 2 face's domain, namespace, network interface, rate and the two input switches.
+//! `[ros2]`: the ROS 2 face's domain, namespace, network interface, rate and its command switch.
 
 use obqac_ipc::config::schema::{Allowed, Apply, Keys, key};
 use obqac_ipc::config::{ConfigError, ConfigFile, Validate};
@@ -22,8 +22,6 @@ pub struct Ros2Config {
     pub network_interface: String,
     /// Messages per second per topic, at most the controller's rate.
     pub rate_hz: f64,
-    /// Accept a `nav_msgs/Path` on `<ns>/route` as the new route.
-    pub accept_routes: bool,
     /// Serve `<ns>/start`, `<ns>/stop` and `<ns>/resume`.
     pub accept_commands: bool,
 }
@@ -35,7 +33,6 @@ impl Default for Ros2Config {
             namespace: "/obqac".into(),
             network_interface: String::new(),
             rate_hz: 20.0,
-            accept_routes: false,
             accept_commands: false,
         }
     }
@@ -135,13 +132,6 @@ pub const ROS2_KEYS: Keys = Keys {
             Allowed::closed(0.1, MAX_RATE_HZ),
             Apply::Start,
             "Messages per second per topic; at most the controller's rate (1 / controller.period_s)",
-        ),
-        key(
-            "accept_routes",
-            Some("false"),
-            Allowed::Bool,
-            Apply::Start,
-            "Accept a nav_msgs/Path on <namespace>/route as the new route (DDS has no authentication: off unless the network is trusted)",
         ),
         key(
             "accept_commands",

@@ -9,6 +9,7 @@ mod field_routes;
 mod layout;
 mod live_view;
 mod remote;
+mod ros2;
 mod safety_net;
 mod soak;
 mod tracking;

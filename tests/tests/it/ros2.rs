@@ -1,0 +1,189 @@
+//! The ROS 2 face against the whole stack: `obqac-ros2` started beside the HIL stack, a ROS 2 node
+//! of the test's own (ros2-client) on the same DDS domain, on loopback, sees the odometry, the
+//! fix, the path, the transform and the diagnostics of the running stack, and starts it through
+//! the `start` service when `ros2.accept_commands` is on; with it off there is no service and the
+//! controller stays idle.
+
+use crate::common;
+
+use std::time::{Duration, Instant};
+
+use obqac_core::sim::Scenario;
+use obqac_ipc::ControllerState;
+use obqac_ros2::msgs::{
+    DiagnosticArray, NavSatFix, Odometry, Path, RosType, TfMessage, TriggerRequest, TriggerResponse,
+};
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{
+    Client, Context, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile, ServiceMapping,
+    ServiceTypeName, Subscription,
+};
+use serde::de::DeserializeOwned;
+
+/// A DDS domain for this test binary's ROS 2 tests alone (parallel binaries of other checkouts
+/// use other pids).
+fn domain(offset: u16) -> u16 {
+    100 + (std::process::id() % 60) as u16 * 2 + offset
+}
+
+/// The test's own ROS 2 node on `domain`.
+fn node(domain: u16) -> Node {
+    let participant = DomainParticipantBuilder::new(domain).build().expect("a DDS participant on loopback");
+    let context = Context::from_domain_participant(participant).unwrap();
+    context.new_node(NodeName::new("/", "obqac_test_peer").unwrap(), NodeOptions::new()).unwrap()
+}
+
+fn subscribe<T: DeserializeOwned + RosType + 'static>(
+    node: &mut Node,
+    ns: &str,
+    name: &str,
+    latched: bool,
+) -> Subscription<T> {
+    let qos = QosProfile::subscription_default()
+        .reliability(if latched {
+            Reliability::Reliable { when_full: WhenFull::DEFAULT }
+        } else {
+            Reliability::BestEffort
+        })
+        .durability(if latched { Durability::TransientLocal } else { Durability::Volatile })
+        .history(History::KeepLast { depth: 5 });
+    let topic = node
+        .create_topic(&Name::new(ns, name).unwrap(), MessageTypeName::new(T::PACKAGE, T::NAME), &qos)
+        .unwrap();
+    node.create_subscription(&topic, Some(qos)).unwrap()
+}
+
+fn start_client(node: &mut Node) -> Client<TriggerRequest, TriggerResponse> {
+    let qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .history(History::KeepLast { depth: 10 });
+    node.create_client(
+        ServiceMapping::Enhanced,
+        &Name::new("/obqac", "start").unwrap(),
+        &ServiceTypeName::new("std_srvs", "Trigger"),
+        qos.clone(),
+        qos,
+    )
+    .unwrap()
+}
+
+fn take_newest<T>(s: &Subscription<T>) -> Option<T>
+where
+    T: DeserializeOwned + 'static,
+{
+    let mut newest = None;
+    while let Ok(Some((m, _))) = s.take() {
+        newest = Some(m);
+    }
+    newest
+}
+
+fn launch(name: &str, domain: u16, commands: bool) -> common::Hil {
+    let extra =
+        format!("[ros2]\ndomain_id = {domain}\nnetwork_interface = \"lo\"\naccept_commands = {commands}\n");
+    let mut h = common::launch(name, Scenario::FieldCircle, &[&extra], 5);
+    h.stack.start("obqac-ros2").expect("obqac-ros2 starts");
+    h.wait_for(Duration::from_secs(30), "the first controller status", |o| o.last_status().is_some());
+    h
+}
+
+#[test]
+fn a_ros2_node_sees_the_stack_and_starts_it_through_the_start_service() {
+    let _x = common::shared();
+    let d = domain(0);
+    let mut h = launch("ros2", d, true);
+    let mut peer = node(d);
+    let odom = subscribe::<Odometry>(&mut peer, "/obqac", "odom", false);
+    let fix = subscribe::<NavSatFix>(&mut peer, "/obqac", "fix", false);
+    let path = subscribe::<Path>(&mut peer, "/obqac", "path", true);
+    let tf = subscribe::<TfMessage>(&mut peer, "/", "tf", false);
+    let diagnostics = subscribe::<DiagnosticArray>(&mut peer, "/obqac", "diagnostics", false);
+    let start = start_client(&mut peer);
+
+    let (mut o, mut f, mut p, mut t, mut g) = (None, None, None, None, None);
+    let t0 = Instant::now();
+    while [o.is_none(), f.is_none(), p.is_none(), t.is_none(), g.is_none()].iter().any(|x| *x) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "ROS 2 messages missing: odom {} fix {} path {} tf {} diagnostics {}",
+            o.is_some(),
+            f.is_some(),
+            p.is_some(),
+            t.is_some(),
+            g.is_some()
+        );
+        h.run_for(Duration::from_millis(100));
+        o = take_newest(&odom).or(o);
+        f = take_newest(&fix).or(f);
+        p = take_newest(&path).or(p);
+        t = take_newest(&tf).or(t);
+        g = take_newest(&diagnostics).or(g);
+    }
+    let (o, f, p, t, g): (Odometry, NavSatFix, Path, TfMessage, DiagnosticArray) =
+        (o.unwrap(), f.unwrap(), p.unwrap(), t.unwrap(), g.unwrap());
+    let pose = h.obs.last_status().unwrap().pose;
+    assert_eq!((o.header.frame_id.as_str(), o.child_frame_id.as_str()), ("map", "base_link"));
+    let dx = (o.pose.pose.position.x - pose[1]).hypot(o.pose.pose.position.y - pose[2]);
+    assert!(dx < 0.2, "odometry {dx} m from the controller's pose (the robot stands)");
+    assert!((o.pose.pose.orientation.yaw() - pose[0]).abs() < 0.05);
+    assert_eq!(t.transforms[0].child_frame_id, "base_link");
+    assert!(f.status.status >= 0 && f.latitude.abs() > 0.0, "a fix: {f:?}");
+    assert!(p.poses.len() > 20, "the circle's path: {} poses", p.poses.len());
+    let r: Vec<f64> = p.poses.iter().map(|q| q.pose.position.x.hypot(q.pose.position.y)).collect();
+    let c = &p.poses[0].pose.position;
+    assert!(
+        p.poses.iter().all(|q| (q.pose.position.x - c.x).hypot(q.pose.position.y - c.y) < 4.01),
+        "radius 2 m: {r:?}"
+    );
+    assert_eq!(g.status[0].name, "obqac: controller");
+    assert!(g.status[0].values.iter().any(|kv| kv.key == "state" && kv.value == "idle"), "{:?}", g.status[0]);
+
+    // start through the service, repeated until the controller accepts (inputs healthy long enough)
+    let t0 = Instant::now();
+    let mut replies = Vec::new();
+    'outer: loop {
+        assert!(t0.elapsed() < Duration::from_secs(40), "start never accepted: {replies:?}");
+        let _ = start.send_request(TriggerRequest::default());
+        let sent = Instant::now();
+        while sent.elapsed() < Duration::from_millis(700) {
+            h.run_for(Duration::from_millis(50));
+            if let Ok(Some((_, r))) = start.receive_response() {
+                replies.push(r.message.clone());
+                if r.success {
+                    break 'outer;
+                }
+            }
+        }
+    }
+    h.wait_for(Duration::from_secs(5), "tracking after the ROS 2 start", |o| {
+        o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) == ControllerState::Tracking)
+    });
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
+}
+
+#[test]
+fn without_accept_commands_there_is_no_start_service_and_the_stack_stays_idle() {
+    let _x = common::shared();
+    let d = domain(1);
+    let mut h = launch("ros2_off", d, false);
+    let mut peer = node(d);
+    let odom = subscribe::<Odometry>(&mut peer, "/obqac", "odom", false);
+    let start = start_client(&mut peer);
+    h.wait_for(Duration::from_secs(30), "healthy inputs", |o| {
+        o.last_status().is_some_and(|s| s.hold_causes == 0 || s.input_age_ns[0] < 300_000_000)
+    });
+    let t0 = Instant::now();
+    let mut seen_odom = false;
+    while t0.elapsed() < Duration::from_secs(8) {
+        let _ = start.send_request(TriggerRequest::default());
+        h.run_for(Duration::from_millis(500));
+        seen_odom |= take_newest(&odom).is_some();
+        assert!(start.receive_response().ok().flatten().is_none(), "a start service answered");
+    }
+    assert!(seen_odom, "the face publishes (it is on the domain), it only serves nothing");
+    assert_eq!(h.state(), Some(ControllerState::Idle));
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
+}
