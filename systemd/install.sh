@@ -8,8 +8,8 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 bin_dir="$here/../target/release"
 prefix=/usr/local/bin
-units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-controller.service obqac-live.service obqac.target)
-bins=(obqac obqac-train obqac-gps obqac-imu obqac-bridge obqac-controller obqac-live)
+units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-controller.service obqac-live.service obqac-ros2.service obqac.target)
+bins=(obqac obqac-train obqac-gps obqac-imu obqac-bridge obqac-controller obqac-live obqac-ros2)
 udev_rule=99-obqac-cpu-dma-latency.rules
 uninstall=0
 while [ $# -gt 0 ]; do
@@ -54,4 +54,4 @@ if command -v udevadm >/dev/null; then
 fi
 systemctl daemon-reload
 systemctl enable obqac.target "${units[@]:0:5}"
-echo "installed; start with: systemctl start obqac.target"
+echo "installed; start with: systemctl start obqac.target (the ROS 2 face is optional: systemctl enable --now obqac-ros2)"

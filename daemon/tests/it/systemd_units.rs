@@ -12,6 +12,7 @@ const UNITS: &[&str] = &[
     "obqac-bridge.service",
     "obqac-controller.service",
     "obqac-live.service",
+    "obqac-ros2.service",
     "obqac.target",
 ];
 const INSTALLED_BIN_DIR: &str = "/usr/local/bin/";
@@ -34,7 +35,7 @@ fn user_exists(name: &str) -> bool {
 
 /// Ensures the binaries the units start exist (`cargo test -p obqac` builds only this crate's).
 fn ensure_built(bins: &Path) {
-    let missing = ["obqac-gps", "obqac-imu", "obqac-bridge", "obqac-controller", "obqac-live"]
+    let missing = ["obqac-gps", "obqac-imu", "obqac-bridge", "obqac-controller", "obqac-live", "obqac-ros2"]
         .iter()
         .any(|b| !bins.join(b).is_file());
     if missing {
@@ -42,7 +43,7 @@ fn ensure_built(bins: &Path) {
         let status = Command::new(env!("CARGO"))
             // From a member's directory `--bin` sees only that package: name them all.
             .args(["build", "--quiet", "-p", "obqac-sensors", "-p", "obqac-unitree", "-p", "obqac-daemon"])
-            .args(["-p", "obqac-live", "--bins"])
+            .args(["-p", "obqac-live", "-p", "obqac-ros2", "--bins"])
             .args(profile)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .status()
