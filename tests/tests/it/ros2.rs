@@ -187,3 +187,48 @@ fn without_accept_commands_there_is_no_start_service_and_the_stack_stays_idle() 
     let bad = h.stack.shutdown(Duration::from_secs(3));
     assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
 }
+
+/// The resident set of `pid`, KiB.
+fn rss_kib(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("obqac-ros2 runs");
+    let line = status.lines().find_map(|l| l.strip_prefix("VmRSS:")).expect("a VmRSS line");
+    line.split_whitespace().next().and_then(|v| v.parse().ok()).expect("a number of KiB")
+}
+
+#[test]
+fn a_subscriber_that_never_reads_neither_grows_the_face_nor_slows_the_others() {
+    let _x = common::shared();
+    let d = domain(2);
+    let mut h = launch("ros2_slow", d, false);
+    let pid = h.stack.proc("obqac-ros2").unwrap().pid();
+    let mut stuck = node(d);
+    // reliable readers that are never read: their queues fill, the face's writers keep the last few
+    let _never: Vec<Subscription<TfMessage>> =
+        (0..4).map(|_| subscribe::<TfMessage>(&mut stuck, "/", "tf", true)).collect();
+    let _never_diag = subscribe::<DiagnosticArray>(&mut stuck, "/obqac", "diagnostics", true);
+    let mut reader = node(d);
+    let odom = subscribe::<Odometry>(&mut reader, "/obqac", "odom", false);
+    h.run_for(Duration::from_secs(5));
+    while let Ok(Some(_)) = odom.take() {}
+    let before = rss_kib(pid);
+    let mut counted = 0usize;
+    let mut stamps = std::collections::BTreeSet::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(15) {
+        h.run_for(Duration::from_millis(100));
+        while let Ok(Some((m, _))) = odom.take() {
+            counted += 1;
+            stamps.insert((m.header.stamp.sec, m.header.stamp.nanosec));
+        }
+    }
+    let after = rss_kib(pid);
+    let rate = counted as f64 / t0.elapsed().as_secs_f64();
+    println!(
+        "obqac-ros2 RSS {before} -> {after} KiB over 15 s with stuck readers; odometry at {rate:.1} Hz, {} distinct",
+        stamps.len()
+    );
+    assert!(after <= before + 2048, "obqac-ros2 grew from {before} KiB to {after} KiB in 15 s");
+    assert!(rate > 15.0, "the reading subscriber got {rate:.1} odometry messages per second (20 expected)");
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
+}
