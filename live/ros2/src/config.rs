@@ -1,4 +1,4 @@
-//! `[ros2]`: the ROS 2 face's domain, namespace, network interface, rate and its command switch.
+//! `[ros2]`: the ROS 2 face's domain, namespace, network interface, rate and its two input switches.
 
 use obqac_ipc::config::schema::{Allowed, Apply, Keys, key};
 use obqac_ipc::config::{ConfigError, ConfigFile, Validate};
@@ -9,6 +9,9 @@ pub const MAX_RATE_HZ: f64 = 100.0;
 
 /// The largest DDS domain id that maps to valid UDP ports (the RTPS port formula, ROS 2's limit).
 pub const MAX_DOMAIN_ID: i64 = 232;
+
+/// Where a route from ROS 2 is written unless `ros2.route_file` says otherwise.
+pub const DEFAULT_ROUTE_FILE: &str = "/var/lib/obqac/ros2-route.csv";
 
 /// `[ros2]`: the ROS 2 face (`obqac-ros2`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -22,6 +25,10 @@ pub struct Ros2Config {
     pub network_interface: String,
     /// Messages per second per topic, at most the controller's rate.
     pub rate_hz: f64,
+    /// Accept a `nav_msgs/Path` on `<ns>/route` as the new route.
+    pub accept_routes: bool,
+    /// The waypoint file a route from ROS 2 is written to: `[path] csv_file` of the controller.
+    pub route_file: String,
     /// Serve `<ns>/start`, `<ns>/stop` and `<ns>/resume`.
     pub accept_commands: bool,
 }
@@ -33,6 +40,8 @@ impl Default for Ros2Config {
             namespace: "/obqac".into(),
             network_interface: String::new(),
             rate_hz: 20.0,
+            accept_routes: false,
+            route_file: DEFAULT_ROUTE_FILE.into(),
             accept_commands: false,
         }
     }
@@ -50,6 +59,21 @@ impl Ros2Config {
                 cfg.rate_hz,
                 format!("must be at most the controller's rate 1 / controller.period_s = {controller_hz} Hz"),
             ));
+        }
+        if cfg.accept_routes {
+            let path: obqac_core::path::PathConfig = file.section("path")?;
+            let names_it =
+                path.csv_file.as_deref().is_some_and(|f| f == std::path::Path::new(&cfg.route_file));
+            if path.kind != obqac_core::path::PathKind::Csv || !names_it {
+                return Err(ConfigError::invalid(
+                    "ros2.accept_routes",
+                    true,
+                    format!(
+                        "needs [path] kind = \"csv\" and csv_file = ros2.route_file ({:?}): the controller runs the routes it is sent from that file",
+                        cfg.route_file
+                    ),
+                ));
+            }
         }
         Ok(cfg)
     }
@@ -95,6 +119,13 @@ impl Validate for Ros2Config {
                 ROS2_KEYS.get("network_interface").allowed.describe(),
             ));
         }
+        if self.route_file.is_empty() || !std::path::Path::new(&self.route_file).is_absolute() {
+            return Err(ConfigError::invalid(
+                "ros2.route_file",
+                &self.route_file,
+                ROS2_KEYS.get("route_file").allowed.describe(),
+            ));
+        }
         ROS2_KEYS.number("rate_hz", self.rate_hz)
     }
 }
@@ -132,6 +163,20 @@ pub const ROS2_KEYS: Keys = Keys {
             Allowed::closed(0.1, MAX_RATE_HZ),
             Apply::Start,
             "Messages per second per topic; at most the controller's rate (1 / controller.period_s)",
+        ),
+        key(
+            "accept_routes",
+            Some("false"),
+            Allowed::Bool,
+            Apply::Start,
+            "Accept a nav_msgs/Path on <namespace>/route as the new route, through the checks of a reload; needs [path] kind = \"csv\" and csv_file = route_file (off unless the network is trusted)",
+        ),
+        key(
+            "route_file",
+            Some("\"/var/lib/obqac/ros2-route.csv\""),
+            Allowed::Rule("an absolute path"),
+            Apply::Start,
+            "The waypoint file a route from ROS 2 is written to ([path] csv_file of the controller)",
         ),
         key(
             "accept_commands",
@@ -179,6 +224,17 @@ mod tests {
             assert!(e.contains(want), "{text}: {e}");
         }
         assert!(parse("[ros2]\nnamespace = \"/\"\n").is_ok());
+        let routes = "[ros2]\naccept_routes = true\nroute_file = \"/tmp/r.csv\"\n";
+        let e = parse(routes).unwrap_err().to_string();
+        assert!(e.contains("ros2.accept_routes") && e.contains("csv_file"), "{e}");
+        let elsewhere = format!("{routes}[path]\nkind = \"csv\"\ncsv_file = \"/tmp/other.csv\"\n");
+        assert!(parse(&elsewhere).unwrap_err().to_string().contains("ros2.accept_routes"));
+        assert!(
+            parse("[ros2]\nroute_file = \"relative.csv\"\n")
+                .unwrap_err()
+                .to_string()
+                .contains("ros2.route_file")
+        );
         assert!(parse("[ros2]\nnamespace = \"/site_a/go2\"\nnetwork_interface = \"eth0\"\n").is_ok());
     }
 }

@@ -10,5 +10,7 @@ pub mod convert;
 pub mod msgs;
 #[cfg(feature = "dds")]
 pub mod node;
+#[cfg(feature = "dds")]
+pub mod route;
 
 pub use config::{ROS2_KEYS, Ros2Config};

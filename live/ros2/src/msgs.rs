@@ -335,6 +335,13 @@ pub struct DiagnosticArray {
     pub status: Vec<DiagnosticStatus>,
 }
 
+/// `std_msgs/String`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RosString {
+    /// The text.
+    pub data: String,
+}
+
 /// `std_srvs/Trigger` request: no field (ROS 2 gives an empty struct one placeholder byte).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct TriggerRequest {
@@ -381,6 +388,7 @@ ros_type!(Odometry, "nav_msgs", "Odometry");
 ros_type!(NavSatFix, "sensor_msgs", "NavSatFix");
 ros_type!(TfMessage, "tf2_msgs", "TFMessage");
 ros_type!(DiagnosticArray, "diagnostic_msgs", "DiagnosticArray");
+ros_type!(RosString, "std_msgs", "String");
 
 /// CDR (XCDR1, little endian) of `msg` without the 4-byte encapsulation header, as a DDS writer
 /// puts it after `00 01 00 00` (the encoder rustdds uses).

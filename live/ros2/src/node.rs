@@ -12,24 +12,26 @@ use obqac_core::path::{Anchor, Reference};
 use obqac_daemon::view;
 use obqac_ipc::services::{CONTROLLER_STATUS, GNSS_FIX, ROBOT_STATE, Svc};
 use obqac_ipc::{
-    ConfigFile, ControllerStatus, CtlClient, CtlCommand, CtlOutcome, GnssFix, IpcConfig, RobotState,
-    TopicSubscriber, Validate, create_node, unix_ns_of_mono,
+    ConfigFile, ControllerStatus, CtlClient, CtlCommand, CtlOutcome, CtlReply, GnssFix, IpcConfig,
+    RobotState, TopicSubscriber, Validate, create_node, unix_ns_of_mono,
 };
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
-    ServiceMapping, ServiceTypeName,
+    ServiceMapping, ServiceTypeName, Subscription,
 };
 use serde::Serialize;
+use serde::de::DeserializeOwned;
 use tracing::{info, warn};
 
 use crate::config::Ros2Config;
 use crate::convert;
 use crate::msgs::{
-    DiagnosticArray, NavSatFix, Odometry, Path, PoseStamped, RosType, TfMessage, TriggerRequest,
+    DiagnosticArray, NavSatFix, Odometry, Path, PoseStamped, RosString, RosType, TfMessage, TriggerRequest,
     TriggerResponse, TwistStamped,
 };
+use crate::route::{self, RouteError};
 
 /// How often the diagnostics are sent (the `/diagnostics` convention: 1 Hz).
 const DIAGNOSTICS_EVERY: Duration = Duration::from_secs(1);
@@ -37,6 +39,8 @@ const DIAGNOSTICS_EVERY: Duration = Duration::from_secs(1);
 const GENERATION_EVERY: Duration = Duration::from_secs(1);
 /// How long an operator command waits for the controller's reply.
 const CTL_TIMEOUT: Duration = Duration::from_secs(2);
+/// How long a route's reload may take before the route is given up and the file restored.
+const RELOAD_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// A problem starting the face.
 #[derive(Debug, thiserror::Error)]
@@ -156,6 +160,68 @@ impl Outputs {
     }
 }
 
+fn subscription<T: DeserializeOwned + RosType + 'static>(
+    node: &mut Node,
+    ns: &str,
+    topic: &str,
+    qos: QosProfile,
+) -> Result<Subscription<T>, String> {
+    let name = Name::new(ns, topic).map_err(|e| format!("topic {ns}/{topic}: {e:?}"))?;
+    let t = node
+        .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), &qos)
+        .map_err(|e| format!("topic {ns}/{topic}: {e:?}"))?;
+    node.create_subscription(&t, Some(qos)).map_err(|e| format!("subscription {ns}/{topic}: {e:?}"))
+}
+
+/// A route's reload sent to the controller, waiting for its outcome.
+struct PendingReload {
+    sent: CtlReply,
+    since: Instant,
+    points: usize,
+    /// What the route file held before (put back if the controller refuses).
+    before: Option<Vec<u8>>,
+}
+
+/// The route input of `ros2.accept_routes`: `<ns>/route` in, `<ns>/route_status` out.
+struct RouteInput {
+    routes: Subscription<Path>,
+    status: Publisher<RosString>,
+    route_file: PathBuf,
+    pending: Option<PendingReload>,
+}
+
+impl RouteInput {
+    fn create(node: &mut Node, ns: &str, route_file: &str) -> Result<Self, String> {
+        Ok(Self {
+            routes: subscription(node, ns, "route", reliable_qos(1))?,
+            status: publisher(node, ns, "route_status", latched_qos())?,
+            route_file: PathBuf::from(route_file),
+            pending: None,
+        })
+    }
+
+    fn report(&self, text: String) {
+        if text.starts_with("accepted") {
+            info!("route from ROS 2 {text}");
+        } else {
+            warn!("route from ROS 2 {text}");
+        }
+        let _ = self.status.publish(RosString { data: text });
+    }
+
+    /// Puts the route file back as it was before a refused reload.
+    fn restore(&self, before: Option<&[u8]>) {
+        let restored = match before {
+            Some(b) => route::restore(&self.route_file, b),
+            None => std::fs::remove_file(&self.route_file)
+                .map_err(|e| RouteError::Io { path: self.route_file.clone(), reason: e.to_string() }),
+        };
+        if let Err(e) = restored {
+            warn!("cannot restore the route file: {e}");
+        }
+    }
+}
+
 /// The operator services of `ros2.accept_commands`.
 struct Services {
     servers: Vec<(CtlCommand, Server<TriggerRequest, TriggerResponse>)>,
@@ -201,6 +267,7 @@ pub struct Face {
     inputs: Inputs,
     out: Outputs,
     services: Option<Services>,
+    routes: Option<RouteInput>,
     /// Dropped last: the DDS participant of every writer.
     _node: Node,
     path: Option<PathSource>,
@@ -243,6 +310,11 @@ impl Face {
         } else {
             None
         };
+        let routes = if cfg.accept_routes {
+            Some(RouteInput::create(&mut node, &cfg.namespace, &cfg.route_file).map_err(dds)?)
+        } else {
+            None
+        };
         let path = PathSource::read(config_path);
         if path.is_none() {
             warn!("no path from the configuration: {}/path is not published", cfg.namespace);
@@ -252,6 +324,7 @@ impl Face {
             namespace = %cfg.namespace,
             interface = %if cfg.network_interface.is_empty() { "every interface" } else { &cfg.network_interface },
             commands = cfg.accept_commands,
+            routes = cfg.accept_routes,
             "ROS 2 face up"
         );
         Ok(Self {
@@ -260,6 +333,7 @@ impl Face {
             inputs,
             out,
             services,
+            routes,
             _node: node,
             path,
             status: None,
@@ -290,6 +364,7 @@ impl Face {
         self.watch_generation();
         self.publish_path();
         self.serve();
+        self.take_route();
     }
 
     fn publish_cycle(&mut self) {
@@ -385,6 +460,68 @@ impl Face {
                 }
             }
         }
+    }
+
+    /// Takes the newest route sent, or follows the reload of the one taken before.
+    fn take_route(&mut self) {
+        let Some(input) = &mut self.routes else { return };
+        if let Some(p) = input.pending.take() {
+            let still = self.follow_reload(p);
+            self.routes.as_mut().expect("checked above").pending = still;
+            return;
+        }
+        let mut newest = None;
+        while let Ok(Some((m, _))) = input.routes.take() {
+            newest = Some(m);
+        }
+        let Some(sent) = newest else { return };
+        match self.send_route(&sent) {
+            Ok(p) => self.routes.as_mut().expect("checked above").pending = Some(p),
+            Err(e) => self.routes.as_ref().expect("checked above").report(format!("refused: {e}")),
+        }
+    }
+
+    /// Checks `sent`, puts it in place of the route file and asks the controller to reload.
+    fn send_route(&mut self, sent: &Path) -> Result<PendingReload, RouteError> {
+        let input = self.routes.as_ref().expect("routes are on");
+        let text = route::waypoints(sent)?;
+        let candidate = route::stage(&self.config_path, &input.route_file, &text)?;
+        let before = route::commit(&candidate, &input.route_file)?;
+        let refused = |e: String| {
+            input.restore(before.as_deref());
+            RouteError::Config(e)
+        };
+        let reply =
+            self.inputs.ctl.call(CtlCommand::Reload, CTL_TIMEOUT).map_err(|e| refused(e.to_string()))?;
+        if CtlOutcome::from_u8(reply.outcome) != CtlOutcome::Accepted {
+            return Err(refused(format!("reload: {}", CtlOutcome::from_u8(reply.outcome).describe())));
+        }
+        Ok(PendingReload { sent: reply, since: Instant::now(), points: sent.poses.len(), before })
+    }
+
+    /// The outcome of a route's reload once the controller processed it (`None`), or the pending
+    /// reload to look at again next tick.
+    fn follow_reload(&mut self, p: PendingReload) -> Option<PendingReload> {
+        let input = self.routes.as_ref().expect("routes are on");
+        let r = self.inputs.ctl.call(CtlCommand::Status, Duration::from_millis(200)).ok();
+        let processed = r.filter(|r| r.reloads_processed > p.sent.reloads_processed);
+        match processed {
+            Some(r) if r.reload_failures > p.sent.reload_failures => {
+                input.restore(p.before.as_deref());
+                input.report("refused: the controller refused the reload (its log says why); the running route is kept".into());
+            }
+            Some(r) if r.config_generation >= r.accepted_generation => {
+                input.report(format!("accepted: {} points, generation {}", p.points, r.config_generation));
+                self.path = PathSource::read(&self.config_path);
+                self.sent_path = None;
+            }
+            _ if p.since.elapsed() > RELOAD_TIMEOUT => {
+                input.restore(p.before.as_deref());
+                input.report("refused: the controller did not process the reload in time".into());
+            }
+            _ => return Some(p),
+        }
+        None
     }
 
     /// Ticks at `ros2.rate_hz` until `stop` is set.

@@ -232,3 +232,159 @@ fn a_subscriber_that_never_reads_neither_grows_the_face_nor_slows_the_others() {
     let bad = h.stack.shutdown(Duration::from_secs(3));
     assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
 }
+
+/// A circle of radius `r` about `(cx, cy)` as waypoints, and as a ROS 2 path in `map`.
+fn circle(cx: f64, cy: f64, r: f64, n: usize) -> Vec<(f64, f64)> {
+    (0..=n)
+        .map(|i| i as f64 / n as f64 * std::f64::consts::TAU)
+        .map(|a| (cx + r * a.cos(), cy + r * a.sin()))
+        .collect()
+}
+
+fn route_msg(frame: &str, xy: &[(f64, f64)]) -> Path {
+    use obqac_ros2::msgs::{Header, PoseStamped};
+    let mut p = Path { header: Header { frame_id: frame.into(), ..Header::default() }, poses: vec![] };
+    for (x, y) in xy {
+        let mut q = PoseStamped { header: p.header.clone(), ..PoseStamped::default() };
+        q.pose.position.x = *x;
+        q.pose.position.y = *y;
+        p.poses.push(q);
+    }
+    p
+}
+
+/// The radius of a closed circular path about the mean of its poses, if all poses agree to 5 cm.
+fn radius_about_centre(p: &Path) -> Option<f64> {
+    let n = p.poses.len().max(1) as f64;
+    let cx = p.poses.iter().map(|q| q.pose.position.x).sum::<f64>() / n;
+    let cy = p.poses.iter().map(|q| q.pose.position.y).sum::<f64>() / n;
+    let r: Vec<f64> =
+        p.poses.iter().map(|q| (q.pose.position.x - cx).hypot(q.pose.position.y - cy)).collect();
+    let mean = r.iter().sum::<f64>() / n;
+    r.iter().all(|x| (x - mean).abs() < 0.05).then_some(mean)
+}
+
+/// A stack whose route is the waypoint file `route.csv` (the field circle's own, 2 m about the
+/// origin), with `obqac-ros2` accepting routes into it or not.
+fn launch_with_route_file(name: &str, domain: u16, accept: bool) -> (common::Hil, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("obqac-ros2-route-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("route.csv");
+    let text: String = circle(0.0, 0.0, 2.0, 72).iter().map(|(x, y)| format!("{x},{y}\n")).collect();
+    std::fs::write(&file, text).unwrap();
+    let extra = format!(
+        "[path]\nkind = \"csv\"\ncsv_file = \"{f}\"\n[ros2]\ndomain_id = {domain}\nnetwork_interface = \"lo\"\n\
+         accept_routes = {accept}\nroute_file = \"{f}\"\n",
+        f = file.display()
+    );
+    let mut h = common::launch(name, Scenario::FieldCircle, &[&extra], 5);
+    h.stack.start("obqac-ros2").expect("obqac-ros2 starts");
+    h.wait_for(Duration::from_secs(30), "the first controller status", |o| o.last_status().is_some());
+    (h, file)
+}
+
+fn route_writer(node: &mut Node) -> ros2_client::Publisher<Path> {
+    let qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .history(History::KeepLast { depth: 1 });
+    let topic = node
+        .create_topic(&Name::new("/obqac", "route").unwrap(), MessageTypeName::new("nav_msgs", "Path"), &qos)
+        .unwrap();
+    node.create_publisher(&topic, Some(qos)).unwrap()
+}
+
+/// Sends `route` (again every 300 ms, until discovery matched) until a route status other than
+/// `previous` arrives; returns it.
+fn send_until_status(
+    h: &mut common::Hil,
+    writer: &ros2_client::Publisher<Path>,
+    status: &Subscription<obqac_ros2::msgs::RosString>,
+    route: &Path,
+    previous: Option<&str>,
+) -> String {
+    let t0 = Instant::now();
+    loop {
+        assert!(t0.elapsed() < Duration::from_secs(30), "no new route status after {previous:?}");
+        let _ = writer.publish(route.clone());
+        h.run_for(Duration::from_millis(300));
+        if let Some(s) = take_newest(status).map(|s| s.data).filter(|s| Some(s.as_str()) != previous) {
+            return s;
+        }
+    }
+}
+
+#[test]
+fn routes_from_ros2_are_checked_like_a_reload_and_only_a_good_one_replaces_the_running_route() {
+    let _x = common::shared();
+    let d = domain(3);
+    let (mut h, file) = launch_with_route_file("ros2_route", d, true);
+    let original = std::fs::read_to_string(&file).unwrap();
+    let mut peer = node(d);
+    let writer = route_writer(&mut peer);
+    let status = subscribe::<obqac_ros2::msgs::RosString>(&mut peer, "/obqac", "route_status", true);
+    let path = subscribe::<Path>(&mut peer, "/obqac", "path", true);
+
+    let mut last: Option<String> = None;
+    for (bad, want) in [
+        (route_msg("map", &[]), "0 poses"),
+        (route_msg("map", &[(0.0, 0.0), (f64::NAN, 1.0), (1.0, 1.0)]), "pose 1"),
+        (route_msg("map", &[(0.0, 0.0), (2.0e5, 0.0)]), "within 100000 m"),
+        (route_msg("odom", &circle(0.5, 0.5, 1.5, 36)), "frame_id"),
+    ] {
+        let s = send_until_status(&mut h, &writer, &status, &bad, last.as_deref());
+        assert!(s.starts_with("refused: ") && s.contains(want), "{want}: {s}");
+        assert_eq!(
+            std::fs::read_to_string(&file).unwrap(),
+            original,
+            "a refused route left the file as it was"
+        );
+        last = Some(s);
+    }
+    let good = circle(0.5, 0.5, 1.5, 36);
+    let s = send_until_status(&mut h, &writer, &status, &route_msg("map", &good), last.as_deref());
+    assert!(s.starts_with("accepted: 37 points, generation 2"), "{s}");
+    let reply = h.obs.ctl(obqac_ipc::CtlCommand::Status).unwrap();
+    assert_eq!(reply.config_generation, 2, "the controller runs the new route");
+    // the face publishes the path the controller now runs: the new circle's points
+    let t0 = Instant::now();
+    let new_path = loop {
+        assert!(t0.elapsed() < Duration::from_secs(10), "the new path was not published");
+        h.run_for(Duration::from_millis(100));
+        // the new circle (radius 1.5 m about its own centre; [path] centre moves a waypoint file)
+        if let Some(p) =
+            take_newest(&path).filter(|p| radius_about_centre(p).is_some_and(|r| (r - 1.5).abs() < 0.05))
+        {
+            break p;
+        }
+    };
+    assert!(new_path.poses.len() > 10);
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
+    let _ = std::fs::remove_dir_all(file.parent().unwrap());
+}
+
+#[test]
+fn without_accept_routes_a_route_sent_changes_nothing() {
+    let _x = common::shared();
+    let d = domain(4);
+    let (mut h, file) = launch_with_route_file("ros2_noroute", d, false);
+    let original = std::fs::read_to_string(&file).unwrap();
+    let mut peer = node(d);
+    let writer = route_writer(&mut peer);
+    let status = subscribe::<obqac_ros2::msgs::RosString>(&mut peer, "/obqac", "route_status", true);
+    let odom = subscribe::<Odometry>(&mut peer, "/obqac", "odom", false);
+    let t0 = Instant::now();
+    let mut seen_odom = false;
+    while t0.elapsed() < Duration::from_secs(6) {
+        let _ = writer.publish(route_msg("map", &circle(0.5, 0.5, 1.5, 36)));
+        h.run_for(Duration::from_millis(300));
+        seen_odom |= take_newest(&odom).is_some();
+        assert!(take_newest(&status).is_none(), "a route status was published");
+    }
+    assert!(seen_odom, "the face is on the domain");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), original);
+    assert_eq!(h.obs.ctl(obqac_ipc::CtlCommand::Status).unwrap().config_generation, 1, "no reload");
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
+    let _ = std::fs::remove_dir_all(file.parent().unwrap());
+}

@@ -106,6 +106,7 @@ def messages(ts):
                 ],
             ),
         ),
+        ("String", "std_msgs/msg/String", t["std_msgs/msg/String"](data="accepted: 42 points, generation 3")),
         ("TriggerRequest", "std_srvs/msg/Trigger_Request", t["std_srvs/msg/Trigger_Request"](structure_needs_at_least_one_member=0)),
         (
             "TriggerResponse",

@@ -110,6 +110,7 @@ fn ours() -> BTreeMap<&'static str, String> {
                 ],
             }),
         ),
+        ("String", hex(&RosString { data: "accepted: 42 points, generation 3".into() })),
         ("TriggerRequest", hex(&TriggerRequest::default())),
         (
             "TriggerResponse",
