@@ -1,5 +1,6 @@
 //! `obqac config check FILE`: validates every section of a configuration file with the validator
 //! of the crate that owns it (the controller's here, `[bridge]`/`[fake_go1]` with obqac-unitree's,
+//! `[go2]`/`[fake_go2]` with obqac-go2's,
 //! `[gps]`/`[imu]`/`[fake_sensors]` with obqac-sensors'), naming the key and the allowed range of
 //! every problem. Starts nothing. Exit status 2 on an invalid file, 0 with a one-line summary.
 
@@ -17,6 +18,8 @@ use obqac_core::sim::config::SIM_KEYS;
 use obqac_daemon::prepared::{DAEMON_SECTIONS, Prepared, lever_arm};
 use obqac_daemon::recorder::RecorderConfig;
 use obqac_daemon::remote::RemoteConfig;
+use obqac_go2::config::{FakeGo2Config, Go2Config};
+use obqac_go2::config_keys as go2_keys;
 use obqac_ipc::config::{ConfigFile, IpcConfig, SECTIONS, Validate};
 use obqac_live::{LIVE_KEYS, LiveConfig};
 use obqac_sensors::config::{FakeSensorsConfig, GpsConfig, ImuConfig};
@@ -44,6 +47,8 @@ pub const DECLARATIONS: [&Keys; SECTIONS.len()] = in_sections_order(
         &keys::IMU_KEYS,
         &bridge_keys::BRIDGE_KEYS,
         &bridge_keys::FAKE_GO1_KEYS,
+        &go2_keys::GO2_KEYS,
+        &go2_keys::FAKE_GO2_KEYS,
         &keys::FAKE_SENSORS_KEYS,
         &LIVE_KEYS,
     ],
@@ -135,6 +140,8 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
         ),
         "bridge" => parsed::<BridgeConfig>(file, name),
         "fake_go1" => parsed::<FakeGo1Config>(file, name),
+        "go2" => parsed::<Go2Config>(file, name),
+        "fake_go2" => parsed::<FakeGo2Config>(file, name),
         // The controller reads the antenna lever arm from [gps] too: check its view as well.
         "gps" => also(
             GpsConfig::from_file(file).map(|v| format!("{v:?}")).map_err(|e| e.to_string()),
@@ -215,6 +222,8 @@ mod tests {
         ("imu", "baud = 115200"),
         ("bridge", "rate_hz = 500.0"),
         ("fake_go1", "state_rate_hz = 100.0"),
+        ("go2", "move_rate_hz = 50.0"),
+        ("fake_go2", "sport_state_rate_hz = 100.0"),
         ("fake_sensors", "gps_rate_hz = 10.0"),
         ("recorder", "max_file_mb = 64.0"),
         ("live", "rate_hz = 10.0"),
@@ -275,6 +284,9 @@ mod tests {
         for (section, kv, key) in [
             ("bridge", "rate_hz = 5000.0", "bridge.rate_hz"),
             ("fake_go1", "loss_rate = 2.0", "fake_go1.loss_rate"),
+            ("go2", "max_forward_mps = 9.0", "go2.max_forward_mps"),
+            ("go2", "network_interface = \"\"", "go2.network_interface"),
+            ("fake_go2", "low_state_rate_hz = 0.0", "fake_go2.low_state_rate_hz"),
             ("gps", "min_quality = 6", "gps.min_quality"),
             ("imu", "device_port = 3", "imu.device_port"),
             ("fake_sensors", "imu_rate_hz = 0.0", "fake_sensors.imu_rate_hz"),

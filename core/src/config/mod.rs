@@ -28,6 +28,8 @@ pub const SECTIONS: &[&str] = &[
     "imu",
     "bridge",
     "fake_go1",
+    "go2",
+    "fake_go2",
     "fake_sensors",
     "recorder",
     "live",

@@ -128,16 +128,22 @@ pub fn robot_state(
         out.gait_type = s.gait_type;
         out.battery_soc = s.bms.soc;
     } else {
-        out.odom_position = [f64::NAN; 3];
-        out.odom_velocity = [f64::NAN; 3];
-        out.yaw_speed = f64::NAN;
-        out.imu_quaternion = [f64::NAN; 4];
-        out.imu_rpy = [f64::NAN; 3];
-        out.imu_gyro = [f64::NAN; 3];
-        out.imu_accel = [f64::NAN; 3];
-        out.body_height = f64::NAN;
+        mark_no_state(&mut out);
     }
     out
+}
+
+/// Sets the motion fields of `out` to NaN: no state from the robot yet (a consumer must not read
+/// zeros as a pose).
+pub fn mark_no_state(out: &mut RobotState) {
+    out.odom_position = [f64::NAN; 3];
+    out.odom_velocity = [f64::NAN; 3];
+    out.yaw_speed = f64::NAN;
+    out.imu_quaternion = [f64::NAN; 4];
+    out.imu_rpy = [f64::NAN; 3];
+    out.imu_gyro = [f64::NAN; 3];
+    out.imu_accel = [f64::NAN; 3];
+    out.body_height = f64::NAN;
 }
 
 #[cfg(test)]
