@@ -3,5 +3,6 @@
 
 mod bridge_with_fake_go2;
 mod common;
+mod cyclone_interop;
 #[path = "../../../../tests/interop/peer.rs"]
 mod peer;
