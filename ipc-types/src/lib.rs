@@ -7,6 +7,7 @@
 
 pub mod cleanup;
 pub mod config;
+pub mod dds_domain;
 pub mod exit;
 pub mod logging;
 pub mod pool_alloc;

@@ -9,7 +9,6 @@
 
 use std::fs::File;
 use std::io::{BufRead, BufReader};
-use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
@@ -24,25 +23,16 @@ pub fn interop_dir() -> PathBuf {
         .expect("tests/interop/dds_harness.py in a folder above the crate")
 }
 
-/// A DDS domain id held for this test alone: an exclusive `flock` on a file per id, across every
-/// process of the machine, released on drop.
+/// A DDS domain id held for this test alone (on drop it is free again).
 pub struct DomainLease {
     pub id: u16,
-    _file: File,
+    _lease: obqac_ipc::dds_domain::DomainLease,
 }
 
 impl DomainLease {
-    /// The first free id in 100..=232 (the robot's 0 and Unitree's simulator's 1 are never used).
     pub fn take() -> Self {
-        for id in 100..=232u16 {
-            let path = std::env::temp_dir().join(format!("obqac-dds-domain-{id}.lock"));
-            let Ok(file) = File::create(&path) else { continue };
-            // SAFETY: flock on a descriptor we own.
-            if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
-                return Self { id, _file: file };
-            }
-        }
-        panic!("every DDS domain id 100..=232 is held by another test");
+        let lease = obqac_ipc::dds_domain::DomainLease::take().expect("every leased DDS domain id is held");
+        Self { id: lease.id, _lease: lease }
     }
 }
 

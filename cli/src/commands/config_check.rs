@@ -49,6 +49,7 @@ pub const DECLARATIONS: [&Keys; SECTIONS.len()] = in_sections_order(
         &bridge_keys::FAKE_GO1_KEYS,
         &go2_keys::GO2_KEYS,
         &go2_keys::FAKE_GO2_KEYS,
+        &crate::stack::config::ROBOT_KEYS,
         &keys::FAKE_SENSORS_KEYS,
         &LIVE_KEYS,
     ],
@@ -142,6 +143,7 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
         "fake_go1" => parsed::<FakeGo1Config>(file, name),
         "go2" => parsed::<Go2Config>(file, name),
         "fake_go2" => parsed::<FakeGo2Config>(file, name),
+        "robot" => parsed::<crate::stack::RobotConfig>(file, name),
         // The controller reads the antenna lever arm from [gps] too: check its view as well.
         "gps" => also(
             GpsConfig::from_file(file).map(|v| format!("{v:?}")).map_err(|e| e.to_string()),
@@ -224,6 +226,7 @@ mod tests {
         ("fake_go1", "state_rate_hz = 100.0"),
         ("go2", "move_rate_hz = 50.0"),
         ("fake_go2", "sport_state_rate_hz = 100.0"),
+        ("robot", "kind = \"go2\""),
         ("fake_sensors", "gps_rate_hz = 10.0"),
         ("recorder", "max_file_mb = 64.0"),
         ("live", "rate_hz = 10.0"),

@@ -11,7 +11,7 @@ use obqac_ipc::{ControllerState, CtlCommand, CtlOutcome};
 
 use super::output::run_table;
 use super::{CliError, load_config};
-use crate::stack::{Interrupt, Observer, PROCESSES, Stack, StackSpec, find_binary};
+use crate::stack::{Interrupt, Observer, RobotConfig, RobotKind, Stack, StackSpec, find_binary};
 use obqac_core::analysis::metrics;
 use obqac_core::setup::ControllerKind;
 use obqac_core::sim::run::{RunResult, Start, trial_rng};
@@ -44,6 +44,9 @@ pub struct DemoArgs {
     /// Also start the live Foxglove view (`obqac-live`, `[live] bind_addr`) and print its URL.
     #[arg(long)]
     pub live: bool,
+    /// The robot: go1 (UDP) or go2 (DDS) (default: [robot] kind).
+    #[arg(long, value_parser = ["go1", "go2"])]
+    pub robot: Option<String>,
     /// Track this geographic route (GeoJSON, GPX, KML or QGC WPL) instead of the scenario's path:
     /// the datum is the route's first point and the fake robot starts near it.
     #[arg(long)]
@@ -55,21 +58,25 @@ const LIVE_START_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// Realistic sensor imperfections of the demo: RTK-grade position noise, a good INS heading.
 const DEMO_NOISE: &str = "[fake_sensors]\ngps_noise_m = [0.01, 0.01, 0.02]\nheading_noise_rad = 0.005\n\
-[fake_go1]\nvelocity_tau_s = 0.1\n[controller]\npriority = 0\n";
+[fake_go1]\nvelocity_tau_s = 0.1\n[fake_go2]\nvelocity_tau_s = 0.1\n[controller]\npriority = 0\n";
 
 /// Runs `obqac demo`.
 pub fn run(args: &DemoArgs) -> Result<(), CliError> {
     // First: a stop request from here on ends the demo through the stack's orderly shutdown.
     let stop = Interrupt::install().map_err(|e| CliError::Runtime(e.into()))?;
-    if !args.no_build {
-        build_binaries(args.live)?;
-    }
-    stopped(&stop)?;
     let mut user = obqac_ipc::ConfigFile::parse(DEMO_NOISE, "demo defaults").map_err(CliError::usage)?;
     user.overlay(&load_config(args.config.as_ref())?);
     if let Some(kind) = args.controller {
         user.set("controller", "kind", kind.name());
     }
+    if let Some(robot) = &args.robot {
+        user.set("robot", "kind", robot.as_str());
+    }
+    let robot = user.section::<RobotConfig>("robot").map_err(CliError::usage)?.kind;
+    if !args.no_build {
+        build_binaries(robot, args.live)?;
+    }
+    stopped(&stop)?;
     let exp = match &args.route {
         None => Experiment::new(Some(args.scenario), &user).map_err(CliError::usage)?,
         Some(route) => {
@@ -169,15 +176,19 @@ fn stopped(stop: &Interrupt) -> Result<(), CliError> {
 /// The live view's binary.
 const LIVE: &str = "obqac-live";
 
-/// The packages whose binaries the demo starts ([`PROCESSES`], and [`LIVE`] with `--live`), built
-/// together with this tool's package: the dependencies then get the features this tool's own
-/// build gave them, so none is compiled a second time.
+/// The packages whose binaries the demo starts (the robot's processes, and [`LIVE`] with
+/// `--live`), built together with this tool's package: the dependencies then get the features this
+/// tool's own build gave them, so none is compiled a second time.
 const STACK_PACKAGES: [&str; 4] = ["obqac", "obqac-daemon", "obqac-unitree", "obqac-sensors"];
+
+/// The package of the Go2's bridge and fake robot (built only for a Go2 demo: the Go1's stack links
+/// no DDS implementation).
+const GO2_PACKAGE: &str = "obqac-go2";
 
 /// Builds the binaries the demo starts, and only those, with this build's profile (from a source
 /// tree; an installed tool finds them next to itself).
-fn build_binaries(live: bool) -> Result<(), CliError> {
-    let needed = PROCESSES.iter().chain(live.then_some(&LIVE));
+fn build_binaries(robot: RobotKind, live: bool) -> Result<(), CliError> {
+    let needed = robot.processes().iter().chain(live.then_some(&LIVE));
     if std::env::var_os("CARGO").is_none() && needed.clone().all(|p| find_binary(p).is_some()) {
         return Ok(());
     }
@@ -185,7 +196,8 @@ fn build_binaries(live: bool) -> Result<(), CliError> {
         std::env::current_exe().ok().is_some_and(|p| p.components().any(|c| c.as_os_str() == "release"));
     let mut cmd = crate::stack::cargo_command();
     cmd.arg("build").current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
-    for p in STACK_PACKAGES.iter().chain(live.then_some(&"obqac-live")) {
+    let go2 = (robot == RobotKind::Go2).then_some(&GO2_PACKAGE);
+    for p in STACK_PACKAGES.iter().chain(go2).chain(live.then_some(&"obqac-live")) {
         cmd.args(["-p", p]);
     }
     cmd.arg("--bins");

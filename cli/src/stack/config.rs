@@ -3,10 +3,79 @@
 //! start pose, all in the one file every process reads.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
-use obqac_ipc::ConfigFile;
+use obqac_core::config::schema::{Allowed, Apply, Keys, key};
+use obqac_ipc::dds_domain::DomainLease;
+use obqac_ipc::{ConfigError, ConfigFile, Validate};
+use serde::Deserialize;
 
 use obqac_core::model::State;
+
+/// Which robot the stack drives, and so which bridge and fake robot it starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotKind {
+    /// The Go1: `obqac-bridge` (high-level UDP), `obqac-fake-go1`.
+    #[default]
+    Go1,
+    /// The Go2 EDU: `obqac-go2-bridge` (DDS), `obqac-fake-go2`.
+    Go2,
+}
+
+impl RobotKind {
+    /// Name in the file and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Go1 => "go1",
+            Self::Go2 => "go2",
+        }
+    }
+
+    /// The processes of a stack with this robot, in start order.
+    pub fn processes(self) -> &'static [&'static str] {
+        match self {
+            Self::Go1 => &super::PROCESSES,
+            Self::Go2 => &super::GO2_PROCESSES,
+        }
+    }
+
+    /// Its bridge.
+    pub fn bridge(self) -> &'static str {
+        self.processes()[4]
+    }
+
+    /// Its fake robot.
+    pub fn fake(self) -> &'static str {
+        self.processes()[0]
+    }
+}
+
+/// The declared keys of `[robot]`.
+pub const ROBOT_KEYS: Keys = Keys {
+    section: "robot",
+    keys: &[key(
+        "kind",
+        Some("\"go1\""),
+        Allowed::OneOf(&["go1", "go2"]),
+        Apply::Start,
+        "The robot: \"go1\" (obqac-bridge, UDP) or \"go2\" (obqac-go2-bridge, DDS; the Go2 EDU); picks the bridge and the fake robot of obqac demo and the HIL launcher",
+    )],
+};
+
+/// `[robot]` as written in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotConfig {
+    /// The robot.
+    pub kind: RobotKind,
+}
+
+impl Validate for RobotConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        Ok(())
+    }
+}
 
 /// Where the simulated site is (any datum works; this one is a field near Zurich).
 pub const DEMO_DATUM: [f64; 3] = [47.3769, 8.5417, 408.0];
@@ -24,6 +93,10 @@ pub struct StackSpec {
     pub bridge_port: u16,
     /// The merged configuration (scenario, user file, stack keys).
     pub file: ConfigFile,
+    /// The robot (`[robot] kind`).
+    pub robot: RobotKind,
+    /// The DDS domain of a Go2 stack, held while the stack lives.
+    pub domain: Option<Arc<DomainLease>>,
 }
 
 impl StackSpec {
@@ -40,12 +113,22 @@ impl StackSpec {
         while bridge_port == robot_port {
             bridge_port = super::free_udp_port()?;
         }
+        let robot = scenario_file.section::<RobotConfig>("robot").map_err(std::io::Error::other)?.kind;
+        let domain = match robot {
+            RobotKind::Go1 => None,
+            RobotKind::Go2 => Some(Arc::new(
+                DomainLease::take()
+                    .ok_or_else(|| std::io::Error::other("every leased DDS domain id is held"))?,
+            )),
+        };
         let mut spec = Self {
             run_dir,
             prefix: prefix.to_string(),
             robot_port,
             bridge_port,
             file: scenario_file.clone(),
+            robot,
+            domain,
         };
         spec.apply_stack_keys(start);
         Ok(spec)
@@ -72,6 +155,16 @@ impl StackSpec {
             f.set("gps", key, v);
         }
         f.set("recorder", "dir", rec_dir.as_str());
+        if let Some(d) = &self.domain {
+            f.set("go2", "domain_id", i64::from(d.id));
+            f.set("go2", "network_interface", "lo");
+            f.set("fake_go2", "initial_pose", toml_array(&<[f64; 4]>::from(start)));
+        }
+    }
+
+    /// The processes of this stack, in start order.
+    pub fn processes(&self) -> &'static [&'static str] {
+        self.robot.processes()
     }
 
     /// Sets one key of the stack's file (for tests and flags).

@@ -1,6 +1,8 @@
 //! Launches the whole stack as separate processes from the same build (fake Go1, simulated sensors
 //! on pseudo-terminals, GPS and IMU drivers, the bridge over loopback UDP, the controller) inside a
-//! private iceoryx2 prefix, for `obqac demo` and the hardware-in-the-loop tests.
+//! private iceoryx2 prefix, for `obqac demo` and the hardware-in-the-loop tests. With `[robot] kind =
+//! "go2"` the fake Go2 and the Go2 bridge take the Go1's places, over DDS on loopback in a domain
+//! of the stack's own.
 
 pub mod config;
 pub mod interrupt;
@@ -11,7 +13,7 @@ pub mod remote;
 use std::path::PathBuf;
 use std::time::Duration;
 
-pub use config::{DEMO_DATUM, StackSpec};
+pub use config::{DEMO_DATUM, RobotConfig, RobotKind, StackSpec};
 pub use interrupt::Interrupt;
 pub use observe::Observer;
 pub use process::{Proc, cargo_command, find_binary, free_udp_port, test_binary, wait_until};
@@ -20,6 +22,16 @@ pub use remote::FakeRemote;
 /// The processes of a stack, in start order.
 pub const PROCESSES: [&str; 6] =
     ["obqac-fake-go1", "obqac-fake-sensors", "obqac-gps", "obqac-imu", "obqac-bridge", "obqac-controller"];
+
+/// The processes of a Go2 stack, in start order (the robot first and the bridge fifth, as above).
+pub const GO2_PROCESSES: [&str; 6] = [
+    "obqac-fake-go2",
+    "obqac-fake-sensors",
+    "obqac-gps",
+    "obqac-imu",
+    "obqac-go2-bridge",
+    "obqac-controller",
+];
 
 /// A problem launching or running the stack.
 #[derive(Debug, thiserror::Error)]
@@ -72,7 +84,7 @@ impl Stack {
         let config_path = spec.run_dir.join("obqac.toml");
         std::fs::write(&config_path, spec.toml())?;
         let mut stack = Self { spec, config_path, procs: Vec::new() };
-        for name in PROCESSES {
+        for name in stack.spec.processes() {
             stack.start(name)?;
         }
         Ok(stack)

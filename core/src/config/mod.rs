@@ -30,6 +30,7 @@ pub const SECTIONS: &[&str] = &[
     "fake_go1",
     "go2",
     "fake_go2",
+    "robot",
     "fake_sensors",
     "recorder",
     "live",

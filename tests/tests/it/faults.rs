@@ -20,7 +20,7 @@ fn launch(name: &str, extra: &str) -> Hil {
 }
 
 /// Time from `t0_ns` until the robot's true velocity is zero (in ground-truth time).
-fn time_to_standstill(h: &mut Hil, t0_ns: u64, timeout: Duration) -> Duration {
+pub(crate) fn time_to_standstill(h: &mut Hil, t0_ns: u64, timeout: Duration) -> Duration {
     h.wait_for(timeout, "the robot to stand still", |o| {
         o.truth().is_some_and(|t| t.t_ns > t0_ns && t.u_true.iter().all(|v| v.abs() < 1e-9))
     });
@@ -28,7 +28,7 @@ fn time_to_standstill(h: &mut Hil, t0_ns: u64, timeout: Duration) -> Duration {
     Duration::from_nanos(t.t_ns - t0_ns)
 }
 
-fn wait_state(h: &mut Hil, state: ControllerState, timeout: Duration) -> ControllerStatus {
+pub(crate) fn wait_state(h: &mut Hil, state: ControllerState, timeout: Duration) -> ControllerStatus {
     h.wait_for(timeout, &format!("state {}", state.name()), |o| {
         o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) == state)
     });
@@ -42,13 +42,13 @@ fn resume_and_walk(h: &mut Hil) {
     walking(h);
 }
 
-fn walking(h: &mut Hil) {
+pub(crate) fn walking(h: &mut Hil) {
     h.wait_for(Duration::from_secs(10), "the robot walking", |o| {
         o.truth().is_some_and(|t| t.u_true[1].abs() > 0.05)
     });
 }
 
-fn finish(mut h: Hil) {
+pub(crate) fn finish(mut h: Hil) {
     let bad = h.stack.shutdown(Duration::from_secs(3));
     assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
 }

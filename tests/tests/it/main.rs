@@ -6,6 +6,7 @@ mod demo_signals;
 mod doctor;
 mod faults;
 mod field_routes;
+mod go2;
 mod layout;
 mod live_view;
 mod remote;

@@ -16,14 +16,14 @@ use obqac_ipc::remote::TakeoverCause;
 use obqac_ipc::{ControllerState, ControllerStatus, CtlCommand, IpcConfig, RemoteInput, RemoteInputMode};
 
 /// The defaults of `[remote]`.
-const PAUSE: u16 = B::L1 | B::X;
+pub(crate) const PAUSE: u16 = B::L1 | B::X;
 const RESUME: u16 = B::L1 | B::Y;
 
 /// The simulated remote in the test's hand (unwrapping).
-struct Remote(FakeRemote);
+pub(crate) struct Remote(FakeRemote);
 
 impl Remote {
-    fn new(h: &Hil) -> Self {
+    pub(crate) fn new(h: &Hil) -> Self {
         Self(FakeRemote::new(&IpcConfig { prefix: h.stack.spec.prefix.clone() }).unwrap())
     }
 
@@ -31,7 +31,7 @@ impl Remote {
         self.0.send(input).unwrap();
     }
 
-    fn buttons(&mut self, buttons: u16) {
+    pub(crate) fn buttons(&mut self, buttons: u16) {
         self.0.buttons(buttons).unwrap();
     }
 
@@ -39,7 +39,7 @@ impl Remote {
         self.0.sticks(sticks).unwrap();
     }
 
-    fn release(&mut self) {
+    pub(crate) fn release(&mut self) {
         self.buttons(0);
     }
 }
@@ -48,7 +48,7 @@ fn status(h: &Hil) -> ControllerStatus {
     *h.obs.last_status().expect("a status")
 }
 
-fn wait_status(
+pub(crate) fn wait_status(
     h: &mut Hil,
     what: &str,
     timeout: Duration,
@@ -58,12 +58,12 @@ fn wait_status(
     status(h)
 }
 
-fn state(s: &ControllerStatus) -> ControllerState {
+pub(crate) fn state(s: &ControllerStatus) -> ControllerState {
     ControllerState::from_u8(s.state)
 }
 
 /// Waits until the statuses show the remote's buttons as `buttons` (the press reached the loop).
-fn wait_buttons_seen(h: &mut Hil, buttons: u16) {
+pub(crate) fn wait_buttons_seen(h: &mut Hil, buttons: u16) {
     wait_status(h, &format!("buttons {buttons:#06x} in the status"), Duration::from_secs(3), |s| {
         s.remote_buttons == buttons
     });
@@ -117,7 +117,7 @@ const INPUT_CAUSES: u32 = ControllerStatus::HOLD_POSE_STALE
     | ControllerStatus::HOLD_DEADLINE
     | ControllerStatus::HOLD_STALL;
 
-fn standing(h: &mut Hil, after_ns: u64) {
+pub(crate) fn standing(h: &mut Hil, after_ns: u64) {
     h.wait_for(Duration::from_secs(2), "the robot standing", |o| {
         o.truth().is_some_and(|t| t.t_ns > after_ns && t.u_true.iter().all(|v| v.abs() < 1e-9))
     });

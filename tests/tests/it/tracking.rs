@@ -30,7 +30,7 @@ fn pure_sim(h: &common::Hil) -> (Metrics, f64) {
 
 /// Tracks one lap of `scenario` through the stack (with `extra` TOML laid over the HIL set-up)
 /// and compares it with the pure simulation of the same start; returns the lap's log.
-fn track_and_compare(name: &str, scenario: Scenario, extra: &str) -> Vec<StepRecord> {
+pub(crate) fn track_and_compare(name: &str, scenario: Scenario, extra: &str) -> Vec<StepRecord> {
     let _one_stack_at_a_time = common::exclusive();
     // Generous freshness and lateness limits: this test checks frames, signs and units along the
     // chain; the fault tests check the watchdogs. One hold on a loaded machine (the robot brakes and

@@ -100,11 +100,12 @@ pub fn reader_qos(depth: i32) -> QosPolicies {
         .build()
 }
 
-/// The publisher and subscriber of one process on one participant.
+/// The publisher and subscriber of one process on one participant (dropped before it: fields drop
+/// in declaration order).
 pub struct Endpoints {
-    participant: DomainParticipant,
     publisher: rustdds::Publisher,
     subscriber: rustdds::Subscriber,
+    participant: DomainParticipant,
 }
 
 impl Endpoints {
@@ -112,7 +113,7 @@ impl Endpoints {
     pub fn new(participant: DomainParticipant) -> Result<Self, DdsError> {
         let publisher = participant.create_publisher(&writer_qos(1)).map_err(create("publisher"))?;
         let subscriber = participant.create_subscriber(&reader_qos(1)).map_err(create("subscriber"))?;
-        Ok(Self { participant, publisher, subscriber })
+        Ok(Self { publisher, subscriber, participant })
     }
 
     /// The participant.

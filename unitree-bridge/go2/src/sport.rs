@@ -25,12 +25,26 @@ pub mod mode {
     pub const IDLE: u8 = 0;
     /// Balance stand.
     pub const BALANCE_STAND: u8 = 1;
+    /// Pose (the body follows the sticks on the spot).
+    pub const POSE: u8 = 2;
     /// Locomotion (walking).
     pub const LOCOMOTION: u8 = 3;
     /// Lying down.
     pub const LIE_DOWN: u8 = 5;
     /// Damping.
     pub const DAMPING: u8 = 7;
+}
+
+/// The Go1 mode with the same meaning, as `RobotState.mode` carries it for the whole stack (the
+/// controller's safety net tracks only in the Go1's 0 idle, 1 stand, 2 walking): locomotion is the
+/// Go1's walking (2), the pose mode its "not walking" 3; idle, stand, lie down (5) and damping (7)
+/// have the same numbers on both.
+pub fn go1_mode(go2_mode: u8) -> u8 {
+    match go2_mode {
+        mode::LOCOMOTION => 2,
+        mode::POSE => 3,
+        m => m,
+    }
 }
 
 /// True when the robot can walk on `Move` in this mode (standing or already walking).
@@ -119,6 +133,12 @@ mod tests {
             (1003, false, "{}")
         );
         assert_eq!(parse_move(&move_parameter(f64::NAN, f64::INFINITY, 0.1)), Some([0.0, 0.0, 0.1]));
+    }
+
+    #[test]
+    fn go2_modes_read_as_the_go1_modes_of_the_same_meaning() {
+        let go1: Vec<u8> = [0, 1, 2, 3, 5, 7].into_iter().map(go1_mode).collect();
+        assert_eq!(go1, [0, 1, 3, 2, 5, 7]);
     }
 
     #[test]

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 pub mod live_client;
 
-use obqac::stack::{Observer, PROCESSES, Stack, StackSpec};
+use obqac::stack::{GO2_PROCESSES, Observer, PROCESSES, Stack, StackSpec};
 use obqac_core::sim::run::{Start, trial_rng};
 use obqac_core::sim::{Experiment, Scenario};
 use obqac_ipc::cleanup::PrefixGuard;
@@ -34,7 +34,7 @@ pub fn exclusive() -> MutexGuard<'static, ()> {
 /// Makes sure the stack's binaries exist next to the test binary (built here when this test crate
 /// runs alone).
 pub fn ensure_binaries() {
-    for p in PROCESSES {
+    for p in PROCESSES.iter().chain(&GO2_PROCESSES) {
         obqac::stack::test_binary(p);
     }
 }
@@ -150,7 +150,7 @@ impl Drop for Hil {
     /// Kills what is left and removes the run folder, unless the test failed (then the logs, the
     /// configuration and the recording stay for the post-mortem, and the path is in the message).
     fn drop(&mut self) {
-        for p in PROCESSES {
+        for p in self.stack.spec.processes() {
             self.stack.kill(p);
         }
         if !std::thread::panicking() {

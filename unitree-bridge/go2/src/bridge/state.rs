@@ -5,7 +5,8 @@
 //! Mapping (the Go2 fields that have a Go1 counterpart; inferred from unitree_sdk2's types, not
 //! checked on a robot): position, velocity, yaw speed, IMU and body height from the sport state;
 //! state of charge, current (mA) and the first ten cell voltages from `bms_state`; the remote's
-//! sticks and keys (the Go1's button bit layout assumed) from `rt/wirelesscontroller`.
+//! sticks and keys (the Go1's button bit layout assumed) from `rt/wirelesscontroller`. The mode is
+//! the Go1 mode of the same meaning ([`crate::sport::go1_mode`]).
 
 use obqac_ipc::{CrcForm, RobotState, age_ns};
 use obqac_unitree::bridge::state::mark_no_state;
@@ -69,7 +70,7 @@ pub fn robot_state(n: &Newest, stats: &LinkStats, seq: u64, now_ns: u64, link_lo
             out.imu_accel = s.imu_state.accelerometer.map(d);
             out.body_height = d(s.body_height);
             out.foot_force = s.foot_force;
-            out.mode = s.mode;
+            out.mode = crate::sport::go1_mode(s.mode);
             out.gait_type = s.gait_type;
         }
         None => mark_no_state(&mut out),
@@ -94,7 +95,7 @@ mod tests {
     #[test]
     fn every_mapped_field_arrives_and_nothing_is_nan_once_state_came() {
         let mut sport =
-            SportModeState { mode: 1, gait_type: 1, body_height: 0.31, yaw_speed: 0.5, ..Default::default() };
+            SportModeState { mode: 3, gait_type: 1, body_height: 0.31, yaw_speed: 0.5, ..Default::default() };
         sport.position = [1.0, 2.0, 0.0];
         sport.velocity = [0.4, -0.1, 0.0];
         sport.imu_state.quaternion = [1.0, 0.0, 0.0, 0.0];
@@ -108,7 +109,11 @@ mod tests {
         let stats = LinkStats { received: 3, last_rx_ns: 90, ..Default::default() };
         let r = robot_state(&n, &stats, 7, 100, false);
         assert_eq!(r.odom_position, [1.0, 2.0, 0.0]);
-        assert_eq!((r.mode, r.gait_type, r.battery_soc, r.battery_current_ma), (1, 1, 55, -3000));
+        assert_eq!(
+            (r.mode, r.gait_type, r.battery_soc, r.battery_current_ma),
+            (2, 1, 55, -3000),
+            "locomotion is walking"
+        );
         assert_eq!(r.imu_rpy[2], 0.7f32 as f64);
         assert_eq!(r.cell_voltage_mv[0], 3900);
         assert_eq!((r.remote_sticks, r.remote_buttons), ([0.25, 0.1, 0.2, -0.5], 0x0100));

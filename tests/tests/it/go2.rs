@@ -1,0 +1,76 @@
+//! The Go1's HIL checks on the Go2: the same stack with `[robot] kind = "go2"`, i.e. the fake Go2
+//! and `obqac-go2-bridge` talking DDS on loopback (a domain of the stack's own) in the places of
+//! the fake Go1 and `obqac-bridge`. Only the bridge knows the robot; everything else is unchanged.
+
+use crate::common;
+
+use std::time::Duration;
+
+use crate::common::Hil;
+use crate::faults::{finish, time_to_standstill, wait_state, walking};
+use crate::remote::{PAUSE, Remote, standing, state, wait_buttons_seen, wait_status};
+use obqac_core::sim::Scenario;
+use obqac_ipc::{ControllerState, ControllerStatus, mono_ns};
+
+/// The Go2 stack with no actuator lag (the true velocity is the commanded one).
+const GO2: &str = "[robot]\nkind = \"go2\"\n[fake_go2]\nvelocity_tau_s = 0.0\n";
+
+fn launch(name: &str, extra: &str) -> Hil {
+    let mut h = common::launch(name, Scenario::FieldCircle, &[GO2, extra], 5);
+    assert_eq!(h.stack.spec.processes()[4], "obqac-go2-bridge");
+    h.start_tracking();
+    walking(&mut h);
+    h
+}
+
+#[test]
+fn go2_tracks_the_circle_like_the_simulator() {
+    let lag = "[robot]\nkind = \"go2\"\n[fake_go2]\nvelocity_tau_s = 0.1\n[go2]\nlink_loss_timeout_s = 1.0\n";
+    crate::tracking::track_and_compare("go2_circle", Scenario::FieldCircle, lag);
+}
+
+#[test]
+fn go2_controller_kill9_zeroes_the_robot_within_200_ms() {
+    let _x = common::exclusive();
+    let mut h = launch("go2_kill_ctrl", "");
+    let t_kill = mono_ns();
+    assert!(h.stack.kill("obqac-controller"));
+    let dt = time_to_standstill(&mut h, t_kill, Duration::from_secs(2));
+    // command timeout 0.1 s, then StopMove and zero Move at once (the schedule wakes when the
+    // command goes stale), plus DDS delivery and the fake's 2 ms physics step
+    assert!(dt <= Duration::from_millis(200), "robot still moving {dt:?} after kill -9 of the controller");
+    finish(h);
+}
+
+#[test]
+fn go2_link_loss_holds() {
+    let _x = common::exclusive();
+    let mut h = launch("go2_link", "[go2]\nlink_loss_timeout_s = 0.3\n");
+    assert!(h.stack.kill("obqac-fake-go2"));
+    let s = wait_state(&mut h, ControllerState::Hold, Duration::from_secs(3));
+    assert_eq!(s.u, [0.0; 4], "a hold commands zero");
+    // the bridge is still up and says the link is lost
+    h.wait_for(Duration::from_secs(2), "RobotState with link loss", |o| {
+        o.robot_state.is_some_and(|r| r.link_lost == 1)
+    });
+    h.alive();
+}
+
+#[test]
+fn go2_remote_pause_holds_and_the_robot_stands() {
+    let _x = common::exclusive();
+    let mut h = launch("go2_remote_pause", "");
+    let mut remote = Remote::new(&h);
+    remote.release();
+    wait_buttons_seen(&mut h, 0);
+    remote.buttons(PAUSE);
+    let s = wait_status(&mut h, "a remote pause hold", Duration::from_secs(3), |s| {
+        state(s) == ControllerState::Hold
+    });
+    assert_ne!(s.hold_causes & ControllerStatus::HOLD_REMOTE_PAUSE, 0, "causes {:#x}", s.hold_causes);
+    standing(&mut h, s.t_ns);
+    remote.release();
+    // The remote's node goes before the stack's prefix guard checks the prefix.
+    drop(remote);
+    finish(h);
+}
