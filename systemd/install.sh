@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs (or with --uninstall removes) the obqac stack on the Go1's companion computer:
-# the obqac user, the binaries, the units, the udev rule that lets the obqac group hold a CPU
+# Installs (or with --uninstall removes) the obqac stack on the robot's companion computer:
+# the obqac user, the binaries, the units (the bridge of /etc/obqac/obqac.toml's [robot] kind:
+# obqac-bridge for "go1", obqac-go2-bridge for "go2"), the udev rule that lets the obqac group hold a CPU
 # latency request (/dev/cpu_dma_latency), /etc/obqac/obqac.toml and the Foxglove layout
 # (/etc/obqac/foxglove-layout.json, to import into Foxglove). Idempotent.
 # Usage: sudo systemd/install.sh [--bin-dir target/release] [--uninstall]
@@ -8,8 +9,9 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 bin_dir="$here/../target/release"
 prefix=/usr/local/bin
-units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-controller.service obqac-live.service obqac.target)
-bins=(obqac obqac-train obqac-gps obqac-imu obqac-bridge obqac-controller obqac-live)
+units=(obqac-gps.service obqac-imu.service obqac-bridge.service obqac-go2-bridge.service obqac-controller.service obqac-live.service obqac.target)
+bins=(obqac obqac-train obqac-gps obqac-imu obqac-bridge obqac-go2-bridge obqac-controller obqac-live)
+target_dropin=/etc/systemd/system/obqac.target.d/robot.conf
 udev_rule=99-obqac-cpu-dma-latency.rules
 uninstall=0
 while [ $# -gt 0 ]; do
@@ -25,6 +27,7 @@ done
 if [ "$uninstall" = 1 ]; then
   systemctl disable --now obqac.target 2>/dev/null || true
   for u in "${units[@]}"; do systemctl stop "$u" 2>/dev/null || true; rm -f "/etc/systemd/system/$u"; done
+  rm -f "$target_dropin"
   for b in "${bins[@]}"; do rm -f "$prefix/$b"; done
   rm -f "/etc/udev/rules.d/$udev_rule"
   udevadm control --reload 2>/dev/null || true
@@ -52,6 +55,19 @@ if command -v udevadm >/dev/null; then
   udevadm control --reload || true
   udevadm trigger --action=change /dev/cpu_dma_latency 2>/dev/null || true
 fi
+# [robot] kind (default "go1") picks the bridge that obqac.target starts.
+kind=$(awk -F'"' '/^\[/{s=$0} s=="[robot]" && /^kind *=/{print $2}' /etc/obqac/obqac.toml)
+case "${kind:-go1}" in
+  go1) bridge=obqac-bridge.service; other=obqac-go2-bridge.service; rm -f "$target_dropin" ;;
+  go2)
+    bridge=obqac-go2-bridge.service; other=obqac-bridge.service
+    install -d -m 0755 "$(dirname "$target_dropin")"
+    printf '[Unit]\nWants=\nWants=obqac-gps.service obqac-imu.service %s obqac-controller.service obqac-live.service\n' \
+      "$bridge" > "$target_dropin"
+    ;;
+  *) echo "unknown [robot] kind \"$kind\" in /etc/obqac/obqac.toml" >&2; exit 2 ;;
+esac
 systemctl daemon-reload
-systemctl enable obqac.target "${units[@]:0:5}"
-echo "installed; start with: systemctl start obqac.target"
+systemctl disable --now "$other" 2>/dev/null || true
+systemctl enable obqac.target obqac-gps.service obqac-imu.service "$bridge" obqac-controller.service obqac-live.service
+echo "installed for the ${kind:-go1} ($bridge); start with: systemctl start obqac.target"

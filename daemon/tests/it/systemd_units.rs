@@ -10,6 +10,7 @@ const UNITS: &[&str] = &[
     "obqac-gps.service",
     "obqac-imu.service",
     "obqac-bridge.service",
+    "obqac-go2-bridge.service",
     "obqac-controller.service",
     "obqac-live.service",
     "obqac.target",
@@ -34,14 +35,26 @@ fn user_exists(name: &str) -> bool {
 
 /// Ensures the binaries the units start exist (`cargo test -p obqac` builds only this crate's).
 fn ensure_built(bins: &Path) {
-    let missing = ["obqac-gps", "obqac-imu", "obqac-bridge", "obqac-controller", "obqac-live"]
-        .iter()
-        .any(|b| !bins.join(b).is_file());
+    let missing =
+        ["obqac-gps", "obqac-imu", "obqac-bridge", "obqac-go2-bridge", "obqac-controller", "obqac-live"]
+            .iter()
+            .any(|b| !bins.join(b).is_file());
     if missing {
         let profile = if bins.ends_with("release") { vec!["--release"] } else { vec![] };
         let status = Command::new(env!("CARGO"))
             // From a member's directory `--bin` sees only that package: name them all.
-            .args(["build", "--quiet", "-p", "obqac-sensors", "-p", "obqac-unitree", "-p", "obqac-daemon"])
+            .args([
+                "build",
+                "--quiet",
+                "-p",
+                "obqac-sensors",
+                "-p",
+                "obqac-unitree",
+                "-p",
+                "obqac-go2",
+                "-p",
+                "obqac-daemon",
+            ])
             .args(["-p", "obqac-live", "--bins"])
             .args(profile)
             .current_dir(env!("CARGO_MANIFEST_DIR"))

@@ -56,7 +56,8 @@ fn bridge(args: Args) -> Result<(), CliError> {
     let stop = rt::termination_flag().context("installing SIGTERM/SIGINT handlers")?;
     // Set up once the DDS participant exists: rustdds's own threads keep the default policy.
     let mut rt_setup = None;
-    let stats = run(&cfg, &ipc, &RunOptions { stop }, || {
+    let opts = RunOptions { stop, sd: std::sync::Arc::new(obqac_ipc::sd_notify::SdNotify::from_env()) };
+    let stats = run(&cfg, &ipc, &opts, || {
         let setup = obqac_ipc::rt_thread::setup_this_thread(cfg.rt_request());
         for w in setup.failures() {
             tracing::warn!("real-time setup: {w} (continuing without it)");

@@ -7,6 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use iceoryx2::prelude::FileDescriptorBased;
+use obqac_ipc::sd_notify::{SdNotify, WatchdogPacer};
 use obqac_ipc::services::{ROBOT_STATE, VELOCITY_COMMAND};
 use obqac_ipc::{IpcConfig, IpcError, RobotState, TopicPublisher, TopicSubscriber, create_node, mono_ns};
 use obqac_unitree::bridge::state::link_lost;
@@ -47,6 +48,9 @@ pub enum RunError {
 pub struct RunOptions {
     /// Set by SIGTERM/SIGINT: `StopMove`, zero for `shutdown_zero_s`, then return.
     pub stop: Arc<AtomicBool>,
+    /// systemd notification (`READY=1` once the ports exist, `WATCHDOG=1` from the loop,
+    /// `STOPPING=1` on a stop request); [`SdNotify::disabled`] outside systemd.
+    pub sd: Arc<SdNotify>,
 }
 
 /// The robot's side: one writer and four readers.
@@ -105,8 +109,12 @@ pub fn run(
     info!(domain = cfg.domain_id, interface = %cfg.network_interface, move_rate_hz = cfg.move_rate_hz,
         "Go2 bridge running; zero velocity until the first command");
     on_ready();
+    let sd = &*opts.sd;
+    sd.ready("running; zero velocity until the first command");
+    let mut pacer = WatchdogPacer::new(sd);
     while !opts.stop.load(Ordering::Relaxed) {
         let now = mono_ns();
+        pacer.tick(sd, now);
         let wake = schedule.wake_at_ns().unwrap_or(u64::MAX).min(now + DDS_POLL_NS);
         let [notified] = poll([listener_fd], Some(wake.saturating_sub(now).max(1)));
         if notified {
@@ -126,6 +134,7 @@ pub fn run(
             shell.send(&sends, &schedule, now);
         }
     }
+    sd.stopping();
     shell.shutdown(&mut schedule);
     info!(stats = ?shell.stats, "Go2 bridge stopped");
     Ok(shell.stats)
