@@ -74,3 +74,47 @@ fn go2_remote_pause_holds_and_the_robot_stands() {
     drop(remote);
     finish(h);
 }
+
+#[test]
+fn go2_doctor_hears_the_fake_go2_over_dds_and_reads_its_mode_and_battery() {
+    let _x = common::exclusive();
+    let h = common::launch(
+        "go2_doctor",
+        Scenario::FieldCircle,
+        &[GO2, "[fake_go2]\ninitial_soc_pct = 64.0\n"],
+        5,
+    );
+    let out = std::process::Command::new(obqac::stack::test_binary("obqac"))
+        .args(["doctor", "--timeout-s", "3", "--config"])
+        .arg(&h.stack.config_path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let line = |name: &str| {
+        text.lines()
+            .find(|l| l.contains(&format!("{name}:")))
+            .unwrap_or_else(|| panic!("no {name} in\n{text}"))
+            .to_string()
+    };
+    let link = line("robot link");
+    assert!(link.trim_start().starts_with("ok") && link.contains("sport state"), "{link}");
+    assert!(line("robot mode").trim_start().starts_with("ok"), "{text}");
+    let battery = line("battery");
+    assert!(battery.trim_start().starts_with("ok") && battery.contains("64 %"), "{battery}");
+
+    // On a domain where no robot is, doctor fails the link and says what to check.
+    let empty = obqac_ipc::dds_domain::DomainLease::take().unwrap();
+    let mut file = obqac_ipc::ConfigFile::load(&h.stack.config_path).unwrap();
+    file.set("go2", "domain_id", i64::from(empty.id));
+    let silent = h.stack.config_path.with_file_name("silent.toml");
+    std::fs::write(&silent, file.to_toml()).unwrap();
+    let out = std::process::Command::new(obqac::stack::test_binary("obqac"))
+        .args(["doctor", "--timeout-s", "1", "--config"])
+        .arg(&silent)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let link = text.lines().find(|l| l.contains("robot link:")).unwrap_or_default();
+    assert!(link.trim_start().starts_with("FAIL") && link.contains("Go2 EDU"), "{text}");
+    assert!(!out.status.success());
+}

@@ -20,3 +20,5 @@ pub mod bridge;
 pub mod dds;
 #[cfg(feature = "dds")]
 pub mod fake_go2;
+#[cfg(feature = "dds")]
+pub mod probe;

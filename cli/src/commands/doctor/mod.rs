@@ -4,6 +4,7 @@
 //! the real-time set-up of each process with a priority (for its service's user) and the systemd
 //! units. Exit status 0 when nothing failed, 1 otherwise (2 for bad arguments).
 
+mod go2;
 mod realtime;
 mod robot;
 mod serial;
@@ -190,7 +191,11 @@ pub fn checks(args: &DoctorArgs) -> Vec<Check> {
     let Some(file) = file else { return out };
     out.push(safety_check(&file));
     let users = Users { flag: args.service_user.as_deref(), units_dir: &args.units_dir };
-    out.extend(robot::checks(&file, timeout));
+    let robot = file.section::<crate::stack::RobotConfig>("robot").map(|r| r.kind).unwrap_or_default();
+    match robot {
+        crate::stack::RobotKind::Go1 => out.extend(robot::checks(&file, timeout)),
+        crate::stack::RobotKind::Go2 => out.extend(go2::checks(&args.config, &file, timeout)),
+    }
     out.extend(serial::checks(&file, timeout, &users));
     out.push(ipc_check(&file));
     out.extend(realtime::checks(&file, &users));

@@ -31,6 +31,10 @@ struct Args {
     /// Validate the configuration, print the effective [go2] section and exit.
     #[arg(long)]
     check_config: bool,
+    /// Listen to the robot for up to SECONDS without commanding it (no request writer exists),
+    /// print what arrived as one JSON line and exit (what `obqac doctor` runs on a Go2).
+    #[arg(long, value_name = "SECONDS")]
+    probe: Option<f64>,
 }
 
 fn main() -> ExitCode {
@@ -52,6 +56,15 @@ fn bridge(args: Args) -> Result<(), CliError> {
     cfg.validate().map_err(CliError::overridden)?;
     if args.check_config {
         return cli::print_stdout(&format!("{cfg:#?}\n"));
+    }
+    if let Some(s) = args.probe {
+        if !(s.is_finite() && s > 0.0 && s <= 60.0) {
+            return Err(CliError::Usage(format!("--probe {s}: must be in (0, 60] seconds")));
+        }
+        let report = obqac_go2::probe::probe(&cfg, std::time::Duration::from_secs_f64(s))
+            .map_err(anyhow::Error::from)?;
+        let line = serde_json::to_string(&report).context("encoding the probe report")?;
+        return cli::print_stdout(&format!("{line}\n"));
     }
     let stop = rt::termination_flag().context("installing SIGTERM/SIGINT handlers")?;
     // Set up once the DDS participant exists: rustdds's own threads keep the default policy.
