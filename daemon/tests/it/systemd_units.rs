@@ -36,9 +36,17 @@ fn user_exists(name: &str) -> bool {
 
 /// Ensures the binaries the units start exist (`cargo test -p obqac` builds only this crate's).
 fn ensure_built(bins: &Path) {
-    let missing = ["obqac-gps", "obqac-imu", "obqac-bridge", "obqac-go2-bridge", "obqac-controller", "obqac-live", "obqac-ros2"]
-        .iter()
-        .any(|b| !bins.join(b).is_file());
+    let missing = [
+        "obqac-gps",
+        "obqac-imu",
+        "obqac-bridge",
+        "obqac-go2-bridge",
+        "obqac-controller",
+        "obqac-live",
+        "obqac-ros2",
+    ]
+    .iter()
+    .any(|b| !bins.join(b).is_file());
     if missing {
         let profile = if bins.ends_with("release") { vec!["--release"] } else { vec![] };
         let status = Command::new(env!("CARGO"))
