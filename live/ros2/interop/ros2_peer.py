@@ -2,7 +2,8 @@
 install): reports the odometry, fix, path and diagnostics it reads, then sends a route on
 /obqac/route (a circle of radius 1.5 m about (0.5, 0.5); and first one with a NaN) and reports the
 route status, then calls /obqac/start as a Fast DDS client does (a plain request; the reply is
-matched to it by the server's related sample identity) until it is accepted.
+matched to it by the server's related sample identity) until it is accepted, and /obqac/stop 2 s
+later.
 
 Usage: ros2_peer.py DOMAIN"""
 
@@ -46,9 +47,12 @@ def run():
     routes = DataWriter(dp, Topic(dp, "rt/obqac/route", Path_), qos=RELIABLE)
     start_rq = DataWriter(dp, Topic(dp, "rq/obqac/startRequest", Trigger_Request_), qos=RELIABLE)
     start_rr = DataReader(dp, Topic(dp, "rr/obqac/startReply", Trigger_Response_), qos=RELIABLE)
+    stop_rq = DataWriter(dp, Topic(dp, "rq/obqac/stopRequest", Trigger_Request_), qos=RELIABLE)
+    stop_rr = DataReader(dp, Topic(dp, "rr/obqac/stopReply", Trigger_Response_), qos=RELIABLE)
     h.emit("ready")
     seen = set()
-    phase = "nan"  # then "circle", then "start", then "done"
+    phase = "nan"  # then "circle", "start", "stop" (once stop_after seconds of tracking passed), "done"
+    stop_at = None
     last_status = None
     next_send = 0.0
     while not h.stopping():
@@ -92,8 +96,14 @@ def run():
                 routes.write(route(circle(0.5, 0.5, 1.5, 36)))
             elif phase == "start":
                 start_rq.write(Trigger_Request_(0))
+            elif phase == "stop" and now >= stop_at:
+                stop_rq.write(Trigger_Request_(0))
         for r in h.take(start_rr):
             h.emit("start", success=r.success, message=r.message)
+            if r.success and phase == "start":
+                phase, stop_at = "stop", time.monotonic() + 2.0
+        for r in h.take(stop_rr):
+            h.emit("stop", success=r.success, message=r.message)
             if r.success:
                 phase = "done"
         time.sleep(0.005)

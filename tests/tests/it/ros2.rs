@@ -21,10 +21,9 @@ use ros2_client::{
 };
 use serde::de::DeserializeOwned;
 
-/// A DDS domain for this test binary's ROS 2 tests alone (parallel binaries of other checkouts
-/// use other pids).
-fn domain(offset: u16) -> u16 {
-    100 + (std::process::id() % 60) as u16 * 2 + offset
+/// A DDS domain id no other test or stack on this machine holds, while the lease lives.
+fn domain() -> obqac_ipc::dds_domain::DomainLease {
+    obqac_ipc::dds_domain::DomainLease::take().expect("a free DDS domain id")
 }
 
 /// The test's own ROS 2 node on `domain`.
@@ -91,7 +90,8 @@ fn launch(name: &str, domain: u16, commands: bool) -> common::Hil {
 #[test]
 fn a_ros2_node_sees_the_stack_and_starts_it_through_the_start_service() {
     let _x = common::shared();
-    let d = domain(0);
+    let lease = domain();
+    let d = lease.id;
     let mut h = launch("ros2", d, true);
     let mut peer = node(d);
     let odom = subscribe::<Odometry>(&mut peer, "/obqac", "odom", false);
@@ -166,7 +166,8 @@ fn a_ros2_node_sees_the_stack_and_starts_it_through_the_start_service() {
 #[test]
 fn without_accept_commands_there_is_no_start_service_and_the_stack_stays_idle() {
     let _x = common::shared();
-    let d = domain(1);
+    let lease = domain();
+    let d = lease.id;
     let mut h = launch("ros2_off", d, false);
     let mut peer = node(d);
     let odom = subscribe::<Odometry>(&mut peer, "/obqac", "odom", false);
@@ -198,7 +199,8 @@ fn rss_kib(pid: u32) -> u64 {
 #[test]
 fn a_subscriber_that_never_reads_neither_grows_the_face_nor_slows_the_others() {
     let _x = common::shared();
-    let d = domain(2);
+    let lease = domain();
+    let d = lease.id;
     let mut h = launch("ros2_slow", d, false);
     let pid = h.stack.proc("obqac-ros2").unwrap().pid();
     let mut stuck = node(d);
@@ -267,6 +269,16 @@ fn radius_about_centre(p: &Path) -> Option<f64> {
 /// A stack whose route is the waypoint file `route.csv` (the field circle's own, 2 m about the
 /// origin), with `obqac-ros2` accepting routes into it or not.
 fn launch_with_route_file(name: &str, domain: u16, accept: bool) -> (common::Hil, std::path::PathBuf) {
+    launch_with_route_file_and(name, domain, accept, "")
+}
+
+/// [`launch_with_route_file`] with more `[ros2]` keys.
+fn launch_with_route_file_and(
+    name: &str,
+    domain: u16,
+    accept: bool,
+    more_ros2: &str,
+) -> (common::Hil, std::path::PathBuf) {
     let dir = std::env::temp_dir().join(format!("obqac-ros2-route-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("route.csv");
@@ -274,7 +286,7 @@ fn launch_with_route_file(name: &str, domain: u16, accept: bool) -> (common::Hil
     std::fs::write(&file, text).unwrap();
     let extra = format!(
         "[path]\nkind = \"csv\"\ncsv_file = \"{f}\"\n[ros2]\ndomain_id = {domain}\nnetwork_interface = \"lo\"\n\
-         accept_routes = {accept}\nroute_file = \"{f}\"\n",
+         accept_routes = {accept}\nroute_file = \"{f}\"\n{more_ros2}",
         f = file.display()
     );
     let mut h = common::launch(name, Scenario::FieldCircle, &[&extra], 5);
@@ -316,7 +328,8 @@ fn send_until_status(
 #[test]
 fn routes_from_ros2_are_checked_like_a_reload_and_only_a_good_one_replaces_the_running_route() {
     let _x = common::shared();
-    let d = domain(3);
+    let lease = domain();
+    let d = lease.id;
     let (mut h, file) = launch_with_route_file("ros2_route", d, true);
     let original = std::fs::read_to_string(&file).unwrap();
     let mut peer = node(d);
@@ -366,7 +379,8 @@ fn routes_from_ros2_are_checked_like_a_reload_and_only_a_good_one_replaces_the_r
 #[test]
 fn without_accept_routes_a_route_sent_changes_nothing() {
     let _x = common::shared();
-    let d = domain(4);
+    let lease = domain();
+    let d = lease.id;
     let (mut h, file) = launch_with_route_file("ros2_noroute", d, false);
     let original = std::fs::read_to_string(&file).unwrap();
     let mut peer = node(d);
@@ -384,6 +398,70 @@ fn without_accept_routes_a_route_sent_changes_nothing() {
     assert!(seen_odom, "the face is on the domain");
     assert_eq!(std::fs::read_to_string(&file).unwrap(), original);
     assert_eq!(h.obs.ctl(obqac_ipc::CtlCommand::Status).unwrap().config_generation, 1, "no reload");
+    let bad = h.stack.shutdown(Duration::from_secs(3));
+    assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
+    let _ = std::fs::remove_dir_all(file.parent().unwrap());
+}
+
+/// The interop peers' harness of the workspace (CycloneDDS's Python binding).
+#[path = "../../interop/peer.rs"]
+mod peer;
+
+#[test]
+fn a_cyclonedds_ros2_peer_reads_the_stack_sends_routes_and_starts_and_stops_it() {
+    let _x = common::shared();
+    let lease = domain();
+    let d = lease.id;
+    let (mut h, file) = launch_with_route_file_and("ros2_cyclone", d, true, "accept_commands = true\n");
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../live/ros2/interop/ros2_peer.py");
+    let mut cyc = peer::Peer::spawn(&script, d, &[]);
+    let mut wait = |event: &str, h: &mut common::Hil, pred: &dyn Fn(&serde_json::Value) -> bool| {
+        let t0 = Instant::now();
+        loop {
+            h.alive();
+            let _ = h.obs.poll();
+            if let Some(v) = cyc.expect(event, Duration::from_millis(100), |v| pred(v)) {
+                return v;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "Cyclone never got {event}; its events: {:?}",
+                cyc.seen
+            );
+        }
+    };
+    let o = wait("odom", &mut h, &|_| true);
+    assert_eq!((o["frame"].as_str(), o["child"].as_str()), (Some("map"), Some("base_link")));
+    let pose = h.obs.last_status().unwrap().pose;
+    let (x, y) = (o["x"].as_f64().unwrap(), o["y"].as_f64().unwrap());
+    assert!((x - pose[1]).hypot(y - pose[2]) < 0.2, "odometry at ({x}, {y}), the controller at {pose:?}");
+    let f = wait("fix", &mut h, &|_| true);
+    assert_eq!(f["frame"].as_str(), Some("gps"));
+    assert!(f["lat"].as_f64().unwrap().abs() > 0.0 && f["status"].as_i64().unwrap() >= 0, "{f}");
+    let g = wait("diagnostics", &mut h, &|_| true);
+    assert_eq!((g["name"].as_str(), g["state"].as_str()), (Some("obqac: controller"), Some("idle")));
+    // the route file's circle (radius 2 m), transient local: Cyclone joined after it was sent
+    let p = wait("path", &mut h, &|v| v["n"].as_u64().unwrap_or(0) > 20);
+    assert!((p["r_max"].as_f64().unwrap() - 2.0).abs() < 0.05, "{p}");
+    // a route with a NaN is refused by name, the circle of Cyclone's is accepted and becomes the path
+    let refused =
+        wait("route_status", &mut h, &|v| v["text"].as_str().is_some_and(|t| t.starts_with("refused")));
+    assert!(refused["text"].as_str().unwrap().contains("pose 1"), "{refused}");
+    let accepted =
+        wait("route_status", &mut h, &|v| v["text"].as_str().is_some_and(|t| t.starts_with("accepted")));
+    assert!(accepted["text"].as_str().unwrap().contains("37 points"), "{accepted}");
+    let p = wait("path", &mut h, &|v| (v["r_max"].as_f64().unwrap_or(0.0) - 1.5).abs() < 0.05);
+    assert!((p["r_min"].as_f64().unwrap() - 1.5).abs() < 0.05, "{p}");
+    // start through the service, as a Fast DDS client calls it, until accepted
+    wait("start", &mut h, &|v| v["success"].as_bool() == Some(true));
+    h.wait_for(Duration::from_secs(5), "tracking after Cyclone's start", |o| {
+        o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) == ControllerState::Tracking)
+    });
+    wait("stop", &mut h, &|v| v["success"].as_bool() == Some(true));
+    h.wait_for(Duration::from_secs(5), "idle after Cyclone's stop", |o| {
+        o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) == ControllerState::Idle)
+    });
+    drop(cyc);
     let bad = h.stack.shutdown(Duration::from_secs(3));
     assert!(bad.is_empty(), "processes that did not exit 0 on SIGTERM: {bad:?}");
     let _ = std::fs::remove_dir_all(file.parent().unwrap());

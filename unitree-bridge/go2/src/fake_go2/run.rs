@@ -230,7 +230,7 @@ impl<'a> FakeGo2<'a> {
         let dt = (steps * self.period) as f64 * 1e-9;
         let target = self.target(now);
         self.body.step(&target, dt);
-        self.battery.step(dt, self.body.u[1].hypot(self.body.u[2]), self.body.u[0]);
+        self.battery.step(dt, self.body.u[1].hypot(self.body.u[2]), self.body.u[0], 0.0);
         let walking = target.u.iter().any(|v| *v != 0.0);
         let mode = if in_windows(&self.cfg.mode_windows, self.t_s()) {
             self.cfg.fault_mode
