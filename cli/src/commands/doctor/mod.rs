@@ -199,7 +199,7 @@ pub fn checks(args: &DoctorArgs) -> Vec<Check> {
     out.extend(serial::checks(&file, timeout, &users));
     out.push(ipc_check(&file));
     out.extend(realtime::checks(&file, &users));
-    out.extend(units::checks());
+    out.extend(units::checks(robot));
     out
 }
 

@@ -8,7 +8,8 @@ use super::Check;
 /// Where `systemd/install.sh` installs the units.
 pub const INSTALL_DIR: &str = "/etc/systemd/system";
 
-/// The units `systemd/install.sh` installs.
+/// The units `systemd/install.sh` installs for the Go1 (for the Go2, [`GO2_BRIDGE_UNIT`] in the
+/// place of `obqac-bridge.service`).
 pub const UNITS: [&str; 6] = [
     "obqac.target",
     "obqac-controller.service",
@@ -41,8 +42,11 @@ fn unit(name: &str) -> Check {
     }
 }
 
-/// The unit checks.
-pub fn checks() -> Vec<Check> {
+/// The Go2's bridge unit.
+pub const GO2_BRIDGE_UNIT: &str = "obqac-go2-bridge.service";
+
+/// The unit checks for `robot`'s stack.
+pub fn checks(robot: crate::stack::RobotKind) -> Vec<Check> {
     let pid1 = std::fs::read_to_string("/proc/1/comm").unwrap_or_default();
     if pid1.trim() != "systemd" {
         return vec![Check::ok(
@@ -50,5 +54,10 @@ pub fn checks() -> Vec<Check> {
             format!("skipped: PID 1 is `{}`, not systemd (a container or CI)", pid1.trim()),
         )];
     }
-    UNITS.iter().map(|u| unit(u)).collect()
+    let go2 = robot == crate::stack::RobotKind::Go2;
+    UNITS
+        .iter()
+        .map(|u| if go2 && *u == "obqac-bridge.service" { GO2_BRIDGE_UNIT } else { u })
+        .map(unit)
+        .collect()
 }
