@@ -415,7 +415,12 @@ fn a_cyclonedds_ros2_peer_reads_the_stack_sends_routes_and_starts_and_stops_it()
     let (mut h, file) = launch_with_route_file_and("ros2_cyclone", d, true, "accept_commands = true\n");
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../live/ros2/interop/ros2_peer.py");
     let mut cyc = peer::Peer::spawn(&script, d, &[]);
+    // the first event named `event` that `pred` accepts, among those seen already (events of other
+    // names arrive while the test waits for one) or to come
     let mut wait = |event: &str, h: &mut common::Hil, pred: &dyn Fn(&serde_json::Value) -> bool| {
+        if let Some(v) = cyc.seen.iter().find(|v| v["event"] == event && pred(v)) {
+            return v.clone();
+        }
         let t0 = Instant::now();
         loop {
             h.alive();
