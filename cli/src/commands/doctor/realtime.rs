@@ -192,8 +192,30 @@ fn processes(file: &ConfigFile) -> Result<Vec<RtProcess>, Check> {
     let c: ControllerConfig = file
         .section("controller")
         .map_err(|e| Check::fail("real time", e.to_string(), "fix [controller]"))?;
-    let b: BridgeConfig =
-        file.section("bridge").map_err(|e| Check::fail("real time", e.to_string(), "fix [bridge]"))?;
+    let robot = file.section::<crate::stack::RobotConfig>("robot").map(|r| r.kind).unwrap_or_default();
+    let bridge = match robot {
+        crate::stack::RobotKind::Go1 => {
+            let b: BridgeConfig = file
+                .section("bridge")
+                .map_err(|e| Check::fail("real time", e.to_string(), "fix [bridge]"))?;
+            RtProcess {
+                name: "obqac-bridge",
+                unit: "obqac-bridge.service",
+                section: "bridge",
+                request: b.rt_request(),
+            }
+        }
+        crate::stack::RobotKind::Go2 => {
+            let g: obqac_go2::config::Go2Config =
+                file.section("go2").map_err(|e| Check::fail("real time", e.to_string(), "fix [go2]"))?;
+            RtProcess {
+                name: "obqac-go2-bridge",
+                unit: "obqac-go2-bridge.service",
+                section: "go2",
+                request: g.rt_request(),
+            }
+        }
+    };
     Ok(vec![
         RtProcess {
             name: "obqac-controller",
@@ -201,12 +223,7 @@ fn processes(file: &ConfigFile) -> Result<Vec<RtProcess>, Check> {
             section: "controller",
             request: obqac_daemon::runtime::rt_request(&c),
         },
-        RtProcess {
-            name: "obqac-bridge",
-            unit: "obqac-bridge.service",
-            section: "bridge",
-            request: b.rt_request(),
-        },
+        bridge,
     ])
 }
 
@@ -318,6 +335,14 @@ mod tests {
         let p = processes(&file).unwrap();
         let got: Vec<(&str, &str, i32)> = p.iter().map(|p| (p.name, p.section, p.request.priority)).collect();
         assert_eq!(got, [("obqac-controller", "controller", 70), ("obqac-bridge", "bridge", 60)]);
+        let go2 = ConfigFile::parse(
+            "[robot]\nkind = \"go2\"\n[bridge]\npriority = 60\n[go2]\npriority = 65\n",
+            "t",
+        )
+        .unwrap();
+        let g: Vec<(&str, &str, i32)> =
+            processes(&go2).unwrap().iter().map(|p| (p.name, p.section, p.request.priority)).collect();
+        assert_eq!(g[1], ("obqac-go2-bridge", "go2", 65), "on a Go2 the Go2 bridge's own keys");
         assert_eq!(p[0].request.core, Some(1));
         assert!(!p[1].request.lock_memory);
         // the bridge does not ask to lock its memory: nothing to check
