@@ -118,3 +118,35 @@ fn go2_doctor_hears_the_fake_go2_over_dds_and_reads_its_mode_and_battery() {
     assert!(link.trim_start().starts_with("FAIL") && link.contains("Go2 EDU"), "{text}");
     assert!(!out.status.success());
 }
+
+#[test]
+fn go2_demo_runs_a_lap_on_the_fake_go2_and_exits_0() {
+    let _x = common::shared();
+    let out = std::env::temp_dir().join(format!("obqac-demo-go2-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let status = std::process::Command::new(obqac::stack::test_binary("obqac"))
+        .args([
+            "demo",
+            "--no-build",
+            "--robot",
+            "go2",
+            "--scenario",
+            "field-circle",
+            "--duration",
+            "12",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success(), "obqac demo --robot go2 exited {status}; logs in {}", out.display());
+    let metrics = std::fs::read_to_string(out.join("metrics.json")).expect("the demo wrote its metrics");
+    assert!(metrics.contains("\"bounded\""), "{metrics}");
+    assert!(
+        out.join("obqac-go2-bridge.log").is_file() && out.join("obqac-fake-go2.log").is_file(),
+        "the Go2's processes ran"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
