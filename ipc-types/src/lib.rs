@@ -40,6 +40,23 @@ pub fn unix_ns_of_mono(mono: u64) -> u64 {
     now.saturating_sub(mono_ns().saturating_sub(mono))
 }
 
+/// Calls `tick` every `1 / rate_hz` s until `stop` is set: the loop of the non-real-time views
+/// (`obqac-live`, `obqac-ros2`). A late tick is not made up for (the next one is a period later).
+pub fn tick_at(rate_hz: f64, stop: &std::sync::atomic::AtomicBool, mut tick: impl FnMut()) {
+    let period = std::time::Duration::from_secs_f64(1.0 / rate_hz);
+    let mut next = std::time::Instant::now();
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        tick();
+        next += period;
+        let now = std::time::Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    }
+}
+
 /// [`mono_ns`] as the core's [`obqac_core::time::Clock`]: the clock the daemon and the tool hand
 /// to the controllers (the NMPC's wall-time cap) and to the simulator's compute-time measurement.
 #[derive(Debug, Default, Clone, Copy)]

@@ -6,7 +6,7 @@
 
 use std::net::SocketAddr;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use foxglove::{Context, PartialMetadata, RawChannel, WebSocketServerHandle};
@@ -212,18 +212,7 @@ impl Live {
 
     /// Ticks at `live.rate_hz` until `stop` is set.
     pub fn run(&mut self, stop: &AtomicBool) {
-        let period = Duration::from_secs_f64(1.0 / self.cfg.rate_hz);
-        let mut next = Instant::now();
-        while !stop.load(Ordering::Relaxed) {
-            self.tick();
-            next += period;
-            let now = Instant::now();
-            if next > now {
-                std::thread::sleep(next - now);
-            } else {
-                next = now;
-            }
-        }
+        obqac_ipc::tick_at(self.cfg.rate_hz, stop, || self.tick());
     }
 
     /// Stops the server (closing every client).

@@ -5,7 +5,7 @@
 
 use std::net::IpAddr;
 use std::path::{Path as FsPath, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use obqac_core::path::{Anchor, Reference};
@@ -526,17 +526,6 @@ impl Face {
 
     /// Ticks at `ros2.rate_hz` until `stop` is set.
     pub fn run(&mut self, stop: &AtomicBool) {
-        let period = Duration::from_secs_f64(1.0 / self.cfg.rate_hz);
-        let mut next = Instant::now();
-        while !stop.load(Ordering::Relaxed) {
-            self.tick();
-            next += period;
-            let now = Instant::now();
-            if next > now {
-                std::thread::sleep(next - now);
-            } else {
-                next = now;
-            }
-        }
+        obqac_ipc::tick_at(self.cfg.rate_hz, stop, || self.tick());
     }
 }
