@@ -67,15 +67,6 @@ pub enum Ros2Error {
     },
 }
 
-/// The IPv4 addresses of interface `name`.
-fn interface_addrs(name: &str) -> Vec<IpAddr> {
-    netdev::get_interfaces()
-        .into_iter()
-        .filter(|i| i.name == name)
-        .flat_map(|i| i.ipv4.into_iter().map(|n| IpAddr::V4(n.addr())))
-        .collect()
-}
-
 /// Sensor data: best effort, the newest few (REP-2003's sensor-data profile).
 fn sensor_qos() -> QosProfile {
     QosProfile::publisher_default()
@@ -294,7 +285,11 @@ impl Face {
         let dds = |reason: String| Ros2Error::Dds { domain: cfg.domain_id, reason };
         let mut builder = DomainParticipantBuilder::new(cfg.domain_id as u16);
         if !cfg.network_interface.is_empty() {
-            let addrs = interface_addrs(&cfg.network_interface);
+            let addrs: Vec<IpAddr> = obqac_ipc::dds_domain::interface_ipv4(&cfg.network_interface)
+                .unwrap_or_default()
+                .into_iter()
+                .map(IpAddr::V4)
+                .collect();
             if addrs.is_empty() {
                 return Err(Ros2Error::Interface(cfg.network_interface.clone()));
             }

@@ -3,9 +3,8 @@
 //! RELIABLE, readers BEST_EFFORT, both VOLATILE, KEEP_LAST). A BEST_EFFORT reader matches any
 //! writer, so it does not matter whether the robot's writers are reliable.
 
-use std::ffi::CStr;
 use std::io;
-use std::net::{IpAddr, Ipv4Addr};
+use std::net::IpAddr;
 
 use rustdds::no_key::{DataReaderCdr, DataWriterCdr};
 use rustdds::policy::{Durability, History, Reliability};
@@ -37,40 +36,10 @@ fn create<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> DdsE
     move |e| DdsError::Create { what, reason: format!("{e:?}") }
 }
 
-/// The IPv4 addresses of interface `name`.
-pub fn interface_ipv4(name: &str) -> io::Result<Vec<Ipv4Addr>> {
-    let mut head: *mut libc::ifaddrs = std::ptr::null_mut();
-    // SAFETY: getifaddrs fills `head` with a list we free below with freeifaddrs.
-    if unsafe { libc::getifaddrs(&mut head) } != 0 {
-        return Err(io::Error::last_os_error());
-    }
-    let mut out = Vec::new();
-    let mut p = head;
-    while !p.is_null() {
-        // SAFETY: `p` is a node of the list getifaddrs returned, alive until freeifaddrs.
-        let ifa = unsafe { &*p };
-        // SAFETY: ifa_name is a NUL-terminated string owned by the list.
-        let this = unsafe { CStr::from_ptr(ifa.ifa_name) };
-        let addr = ifa.ifa_addr;
-        // SAFETY: a non-null ifa_addr points to a sockaddr; AF_INET means a sockaddr_in.
-        if this.to_bytes() == name.as_bytes()
-            && !addr.is_null()
-            && i32::from(unsafe { (*addr).sa_family }) == libc::AF_INET
-        {
-            let sin = unsafe { &*(addr as *const libc::sockaddr_in) };
-            out.push(Ipv4Addr::from(u32::from_be(sin.sin_addr.s_addr)));
-        }
-        p = ifa.ifa_next;
-    }
-    // SAFETY: `head` came from getifaddrs and is freed once.
-    unsafe { libc::freeifaddrs(head) };
-    Ok(out)
-}
-
 /// A participant on `domain` that uses only the IPv4 addresses of `interface` for discovery and
 /// data (its unicast sockets still bind the wildcard address: rustdds has no stricter filter).
 pub fn participant(domain: u16, interface: &str) -> Result<DomainParticipant, DdsError> {
-    let addrs = interface_ipv4(interface).map_err(DdsError::Interfaces)?;
+    let addrs = obqac_ipc::dds_domain::interface_ipv4(interface).map_err(DdsError::Interfaces)?;
     if addrs.is_empty() {
         return Err(DdsError::NoAddress(interface.to_string()));
     }
