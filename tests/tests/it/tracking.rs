@@ -13,41 +13,58 @@ use obqac_core::sim::Scenario;
 use obqac_core::sim::run::{run_once, trial_rng};
 use obqac_ipc::ControllerState;
 
-/// The pure simulation of the same run, and its smallest margin to the reach thresholds after the
-/// reach step (relative: 0.2 means every error stayed below 80 % of its threshold).
-fn pure_sim(h: &common::Hil) -> (Metrics, f64) {
+/// The steps of a lap the comparison covers: half a circle already turns the robot through every
+/// heading (each frame or sign mistake shows), so its second half would only double the time; the
+/// lemniscate turns both ways only over its whole lap.
+fn steps_compared(h: &common::Hil, scenario: Scenario) -> usize {
+    let k = h.exp.reference.last_index;
+    match scenario {
+        Scenario::FieldCircle => k / 2,
+        _ => k,
+    }
+}
+
+/// The pure simulation of the same run over its first `k` steps, and its smallest margin to the
+/// reach thresholds after the reach step (relative: 0.2 means every error stayed below 80 % of
+/// its threshold).
+fn pure_sim(h: &common::Hil, k: usize) -> (Metrics, f64) {
     let setup = h.exp.run_setup();
     let spec = h.exp.spec(None, None).unwrap();
     let mut ctrl: Box<dyn Controller> = spec.build(setup.limits, setup.ts).unwrap();
     let run = run_once(ctrl.as_mut(), &setup, h.start, &mut trial_rng(7, 1));
-    let after = run.metrics.reach_step.map_or(run.log.len(), |s| s + 5);
-    let worst = run.log[after.min(run.log.len())..]
+    let log = &run.log[..k.min(run.log.len())];
+    let sim = metrics::compute(log, &h.exp.control.limits.limits(), h.exp.ts(), Control::zeros());
+    let after = sim.reach_step.map_or(log.len(), |s| s + 5);
+    let worst = log[after.min(log.len())..]
         .iter()
         .map(|r| (r.pos_err() / metrics::REACH_POS_M).max(r.heading_err().abs() / metrics::REACH_HEADING_RAD))
         .fold(0.0, f64::max);
-    (run.metrics, 1.0 - worst)
+    (sim, 1.0 - worst)
 }
 
-/// Tracks one lap of `scenario` through the stack (with `extra` TOML laid over the HIL set-up)
-/// and compares it with the pure simulation of the same start; returns the lap's log.
+/// Tracks `scenario` through the stack (with `extra` TOML laid over the HIL set-up) for the steps
+/// [`steps_compared`] names and compares them with the pure simulation of the same start; returns
+/// their log.
 pub(crate) fn track_and_compare(name: &str, scenario: Scenario, extra: &str) -> Vec<StepRecord> {
-    let _one_stack_at_a_time = common::exclusive();
+    // Beside one other stack: with the generous freshness and lateness limits below a second stack
+    // causes no hold, and without holds the figures are those of the same commands.
+    let _slot = common::shared();
     // Generous freshness and lateness limits: this test checks frames, signs and units along the
     // chain; the fault tests check the watchdogs. One hold on a loaded machine (the robot brakes and
     // must re-accelerate within the rate limits) would spoil the figures.
     let relaxed = "[controller]\nmax_lateness_s = 0.05\nbudget_s = 0.05\nimu_max_age_s = 0.6\ngnss_max_age_s = 1.0\nrobot_max_age_s = 1.0\n[bridge]\nlink_loss_timeout_s = 1.0\n";
     let mut h = common::launch(name, scenario, &[relaxed, extra], 3);
     h.start_tracking();
-    let k = h.exp.reference.last_index;
+    let k = steps_compared(&h, scenario);
     let secs = k as f64 * h.exp.ts() + 30.0;
-    h.wait_for(Duration::from_secs_f64(secs), "the end of the lap", |o| {
+    h.wait_for(Duration::from_secs_f64(secs), "the steps compared", |o| {
         o.records.len() >= k
             || o.last_status().is_some_and(|s| ControllerState::from_u8(s.state) != ControllerState::Tracking)
     });
-    assert_eq!(h.state(), Some(ControllerState::Tracking), "left tracking before the end of the lap");
+    assert_eq!(h.state(), Some(ControllerState::Tracking), "left tracking before the steps compared");
     let log = &h.obs.records[..k];
     let hil = metrics::compute(log, &h.exp.control.limits.limits(), h.exp.ts(), Control::zeros());
-    let (sim, margin) = pure_sim(&h);
+    let (sim, margin) = pure_sim(&h, k);
     eprintln!(
         "{name}: HIL Xi {:.5} RMS {:.4} reach {:?}; sim Xi {:.5} RMS {:.4} reach {:?}",
         hil.xi, hil.rms_pos_err_m, hil.reach_step, sim.xi, sim.rms_pos_err_m, sim.reach_step

@@ -73,15 +73,15 @@ impl Drop for StackSlot {
 }
 
 /// The machine for this test's stack alone: for the tests whose assertions are about the loop's
-/// timing against the simulator or a watchdog's latency (deadline misses, tracking error, the
-/// zero-velocity time of a kill). Cargo already runs the test binaries one after another.
+/// timing or a watchdog's latency (deadline misses, the zero-velocity time of a kill). Cargo
+/// already runs the test binaries one after another.
 pub fn exclusive() -> StackSlot {
     STACKS.take(true)
 }
 
 /// A slot beside at most one other shared stack: for the tests whose timing margins hold with a
 /// second stack on the machine (the safety net's two-period bound was measured at 11-51 ms of
-/// 106 ms under a parallel build).
+/// 106 ms under a parallel build; the tracking comparisons run with limits that cause no hold).
 pub fn shared() -> StackSlot {
     STACKS.take(false)
 }
