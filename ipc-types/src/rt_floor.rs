@@ -172,10 +172,47 @@ fn samples_for(period_ns: u64, duration_ns: u64) -> Result<usize, FloorError> {
     Ok(n as usize + 1)
 }
 
+/// How often the floor's companion thread wakes, ns: as cyclictest's main thread does (its status
+/// loop sleeps 10 ms at a time, on the measured core: `-a` pins it there too).
+pub const COMPANION_PERIOD_NS: u64 = 10_000_000;
+
 /// Measures the floor on a new thread set up with `request`, for `duration_ns` on a grid of
 /// `period_ns` whose first slot is one period from now. Blocks until done.
+///
+/// Beside it runs a companion, as cyclictest's main thread runs beside its measuring thread: an
+/// ordinary thread on the same core waking every [`COMPANION_PERIOD_NS`]. Without it, on a 2-vCPU
+/// KVM guest, the bare thread's median was 1.11-1.53 x cyclictest's in five alternating runs
+/// (its p99 1.05-1.39 x); with it, the two agree (docs/performance.md). A core that something
+/// wakes often answers its timer sooner; the controller's core is never that quiet either.
 pub fn measure(request: RtRequest, period_ns: u64, duration_ns: u64) -> Result<Floor, FloorError> {
     let n = samples_for(period_ns, duration_ns)?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let companion = {
+        let stop = stop.clone();
+        std::thread::Builder::new()
+            .name("obqac-floor-companion".into())
+            .spawn(move || keep_company(request.core, &stop))
+            .map_err(|e| FloorError::Thread(e.to_string()))?
+    };
+    let floor = measure_alone(request, period_ns, duration_ns, n);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = companion.join();
+    floor
+}
+
+/// The companion's loop: on `core` (when given), at the default policy, a 10 ms sleep at a time
+/// until told to stop.
+fn keep_company(core: Option<usize>, stop: &std::sync::atomic::AtomicBool) {
+    let _ = setup_this_thread(RtRequest { core, ..RtRequest::NOTHING });
+    let mut t = mono_ns();
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        t = t.max(mono_ns()) + COMPANION_PERIOD_NS;
+        sleep_until(t);
+    }
+}
+
+/// The measuring thread of [`measure`].
+fn measure_alone(request: RtRequest, period_ns: u64, duration_ns: u64, n: usize) -> Result<Floor, FloorError> {
     let handle = std::thread::Builder::new()
         .name("obqac-floor".into())
         .spawn(move || {
@@ -309,6 +346,20 @@ mod tests {
         assert!(text.starts_with("200 Hz,"), "{text}");
         let both = f.pooled(&f);
         assert_eq!(both.lateness().n, 2 * l.n);
+    }
+
+    #[test]
+    fn the_companion_stops_when_told() {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let t0 = mono_ns();
+        let h = std::thread::spawn(move || keep_company(Some(0), &flag));
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        h.join().unwrap();
+        // it ends within one of its sleeps of being told (plus a loaded machine's margin)
+        let ms = (mono_ns() - t0) / 1_000_000;
+        assert!((30..500).contains(&ms), "{ms} ms");
     }
 
     #[test]
