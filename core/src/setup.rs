@@ -26,11 +26,13 @@ pub enum ControllerKind {
     Lqr,
     /// The paper's RL baseline (a trained DDPG actor).
     Rl,
+    /// The whole-run optimum distilled into a network (`obqac train distil`).
+    Distilled,
 }
 
 impl ControllerKind {
     /// Every kind, in the order the tools list them.
-    pub const ALL: [Self; 5] = [Self::Obqac, Self::Nmpc, Self::Inmpc, Self::Lqr, Self::Rl];
+    pub const ALL: [Self; 6] = [Self::Obqac, Self::Nmpc, Self::Inmpc, Self::Lqr, Self::Rl, Self::Distilled];
 
     /// The kind of a config or command-line name.
     pub fn from_name(name: &str) -> Option<Self> {
@@ -45,6 +47,7 @@ impl ControllerKind {
             Self::Inmpc => "Nonlinear MPC with integral action",
             Self::Lqr => "LTV LQR",
             Self::Rl => "The paper's RL baseline (DDPG policy of [rl] policy)",
+            Self::Distilled => "The whole-run optimum distilled into a network ([distilled] policy)",
         }
     }
 
@@ -56,6 +59,7 @@ impl ControllerKind {
             Self::Inmpc => "inmpc",
             Self::Lqr => "lqr",
             Self::Rl => "rl",
+            Self::Distilled => "distilled",
         }
     }
 }
@@ -454,9 +458,9 @@ pub const CONTROLLER_KEYS: Keys = Keys {
         key(
             "kind",
             Some("\"obqac\""),
-            Allowed::OneOf(&["obqac", "nmpc", "inmpc", "lqr", "rl"]),
+            Allowed::OneOf(&["obqac", "nmpc", "inmpc", "lqr", "rl", "distilled"]),
             Apply::Reload,
-            "Controller kind: \"obqac\" (the paper's controller), \"nmpc\" (nonlinear MPC), \"inmpc\" (nonlinear MPC with integral action), \"lqr\" (LTV LQR) or \"rl\" (the paper's RL baseline, [rl] policy)",
+            "Controller kind: \"obqac\" (the paper's controller), \"nmpc\" (nonlinear MPC), \"inmpc\" (nonlinear MPC with integral action), \"lqr\" (LTV LQR), \"rl\" (the paper's RL baseline, [rl] policy) or \"distilled\" (the whole-run optimum distilled into a network, [distilled] policy)",
         ),
         key("period_s", Some("0.05"), Allowed::closed(0.001, 1.0), Apply::Restart, "Sampling period Ts, s"),
         key(

@@ -3,6 +3,7 @@
 //! start-up and again on every reload, then handed to the loop whole.
 
 use obqac_core::config::schema::Keys;
+use obqac_core::control::distilled::DISTILLED_KEYS;
 use obqac_core::control::lqr::LQR_KEYS;
 use obqac_core::control::mpc::inmpc::INMPC_KEYS;
 use obqac_core::control::mpc::nmpc::NMPC_KEYS;
@@ -168,7 +169,7 @@ impl DaemonConfig {
 }
 
 /// The sections `obqac-controller` reads, as declared.
-pub const DAEMON_SECTIONS: [&Keys; 12] = [
+pub const DAEMON_SECTIONS: [&Keys; 13] = [
     &IPC_KEYS,
     &CONTROLLER_KEYS,
     &PATH_KEYS,
@@ -178,6 +179,7 @@ pub const DAEMON_SECTIONS: [&Keys; 12] = [
     &INMPC_KEYS,
     &LQR_KEYS,
     &RL_KEYS,
+    &DISTILLED_KEYS,
     &RECORDER_KEYS,
     &REMOTE_KEYS,
     &obqac_core::geo::GEOFENCE_KEYS,

@@ -3,6 +3,7 @@
 //! controller in `obqac-core` uses it twice (x and y). [`run`] is `obqac train rl`'s command.
 
 pub mod ddpg;
+pub mod distil;
 pub mod env;
 pub mod learn;
 pub mod run;

@@ -23,11 +23,14 @@ use obqac_core::sim::{Experiment, Scenario};
 /// Call it from `main` before any thread exists: changing the environment is only sound while
 /// the process is single-threaded.
 pub fn set_threads(cmd: &TrainCommand) {
-    let TrainCommand::Rl(a) = cmd;
+    let threads = match cmd {
+        TrainCommand::Rl(a) => a.threads,
+        TrainCommand::Distil(a) => a.threads,
+    };
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         // SAFETY: called from `main` before any other thread is spawned (the documented
         // precondition), so no thread reads or writes the environment concurrently.
-        unsafe { std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string()) };
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", threads.to_string()) };
     }
 }
 
@@ -35,6 +38,7 @@ pub fn set_threads(cmd: &TrainCommand) {
 pub fn run(cmd: &TrainCommand) -> Result<(), CliError> {
     match cmd {
         TrainCommand::Rl(a) => run_rl(a),
+        TrainCommand::Distil(a) => crate::distil::run(a),
     }
 }
 

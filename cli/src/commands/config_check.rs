@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use clap::Args;
 use obqac_core::config::schema::Keys;
 use obqac_core::control::ControllerSpec;
+use obqac_core::control::distilled::DistilledConfig;
 use obqac_core::control::lqr::LqrConfig;
 use obqac_core::control::mpc::{InmpcConfig, NmpcConfig};
 use obqac_core::control::rl::RlConfig;
@@ -121,7 +122,7 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
             .map_err(|e| e.to_string())
             .and_then(|p| p.reference(0.05, 1).map(|_| format!("{p:?}")).map_err(|e| e.to_string())),
         "limits" => parsed::<LimitsConfig>(file, name),
-        "obqac" | "nmpc" | "inmpc" | "lqr" | "rl" => {
+        "obqac" | "nmpc" | "inmpc" | "lqr" | "rl" | "distilled" => {
             let kind = ControllerKind::from_name(name).expect("a controller section");
             let text = match kind {
                 ControllerKind::Obqac => parsed::<ObqacConfig>(file, name),
@@ -129,6 +130,7 @@ pub fn read_section(file: &ConfigFile, name: &str) -> Result<String, String> {
                 ControllerKind::Inmpc => parsed::<InmpcConfig>(file, name),
                 ControllerKind::Lqr => parsed::<LqrConfig>(file, name),
                 ControllerKind::Rl => parsed::<RlConfig>(file, name),
+                ControllerKind::Distilled => parsed::<DistilledConfig>(file, name),
             };
             also(text, ControllerSpec::from_config(kind, file, None).map(drop).map_err(|e| e.to_string()))
         }
@@ -226,6 +228,10 @@ mod tests {
         ("inmpc", "horizon = 10"),
         ("lqr", "horizon = 10"),
         ("rl", concat!("policy = \"", env!("CARGO_MANIFEST_DIR"), "/../core/policies/rl-ddpg.toml\"")),
+        (
+            "distilled",
+            concat!("policy = \"", env!("CARGO_MANIFEST_DIR"), "/../core/policies/distilled.toml\""),
+        ),
         ("sim", "settle_s = 10.0"),
         ("gps", "baud = 57600"),
         ("imu", "baud = 115200"),

@@ -64,9 +64,10 @@ impl FromStr for ControllerToken {
             "lqr" => (ControllerKind::Lqr, false),
             "lqr-sat" => (ControllerKind::Lqr, true),
             "rl" if horizon.is_none() => (ControllerKind::Rl, false),
+            "distilled" if horizon.is_none() => (ControllerKind::Distilled, false),
             _ => {
                 return Err(format!(
-                    "unknown controller `{s}` (expected obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N] or rl)"
+                    "unknown controller `{s}` (expected obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N], rl or distilled)"
                 ));
             }
         };

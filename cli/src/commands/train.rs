@@ -17,6 +17,66 @@ use obqac_core::sim::Scenario;
 pub enum TrainCommand {
     /// Train the paper's RL baseline (a 1-D DDPG agent used for the body x and y axes).
     Rl(TrainRlArgs),
+    /// Distil the whole-run optimum (`obqac bound`) into a small network: the distilled law.
+    Distil(TrainDistilArgs),
+}
+
+/// Arguments of `obqac train distil` (docs/distilled.md).
+#[derive(Args, Debug, Clone)]
+pub struct TrainDistilArgs {
+    /// Scenario of the teacher's starts (default paper-sim when no config is given).
+    #[arg(long, value_parser = crate::args::scenario())]
+    pub scenario: Option<Scenario>,
+    /// TOML file with any of the sections `obqac sim` reads, laid over the scenario.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// More scenarios whose starts are added to the teacher's (each with its own limits and
+    /// speed), comma-separated; `--starts-also` of them each.
+    #[arg(long, value_delimiter = ',', value_parser = crate::args::scenario())]
+    pub also: Vec<Scenario>,
+    /// Starts of the first dataset (one teacher solve each).
+    #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub starts: u64,
+    /// Starts of each `--also` scenario.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub starts_also: u64,
+    /// Rounds of re-solving from the states the student visits, each followed by a refit.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(0..=100))]
+    pub rounds: u64,
+    /// New starts per round (the student runs from each; the teacher re-solves from its states).
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub round_starts: u64,
+    /// Steps of each teacher solve (a window of the run; the approach and some tracking).
+    #[arg(long, default_value_t = 360, value_parser = clap::value_parser!(u64).range(20..=100_000))]
+    pub window: u64,
+    /// SQP iterations of each teacher solve at most.
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=200))]
+    pub iterations: u32,
+    /// Fit epochs per round.
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub epochs: u64,
+    /// Hidden layer widths, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "64,64")]
+    pub hidden: Vec<usize>,
+    /// Seed of the training starts and of every random number of the fit.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Seed of the held-out starts of the learning curve (must differ from --seed).
+    #[arg(long, default_value_t = 1001)]
+    pub eval_seed: u64,
+    /// Held-out starts of the learning curve (one whole-run bound each, solved once).
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(0..=10_000))]
+    pub eval_starts: u64,
+    /// Policy file to write.
+    #[arg(long, default_value = "distilled-policy.toml")]
+    pub out: PathBuf,
+    /// Folder of the cached teacher data (default: the policy file's name with `.data`); a
+    /// rerun with the same settings reads it instead of solving again.
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// Threads of the teacher's solves and of the network library.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub threads: u16,
 }
 
 /// `obqac train rl --error-to`.

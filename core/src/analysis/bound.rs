@@ -109,7 +109,11 @@ pub enum BoundError {
 /// The problem data of one run.
 struct Problem<'a> {
     reference: &'a Reference,
+    /// Reference index of the first step (0 for a whole run).
+    k0: usize,
     q0: State,
+    /// The command applied before the first step.
+    u0: Control,
     limits: Limits,
     ts: f64,
     k: usize,
@@ -119,7 +123,7 @@ struct Problem<'a> {
 impl Problem<'_> {
     /// Projects `u` onto the constraints step by step (velocity box and rate box from 0).
     fn project(&self, u: &mut [Control]) {
-        let mut prev = Control::zeros();
+        let mut prev = self.u0;
         for c in u.iter_mut() {
             *c = self.limits.admissible(&prev, self.ts).clamp(c);
             prev = *c;
@@ -143,7 +147,7 @@ impl Problem<'_> {
         let mut j = 0.0;
         for (k, c) in u.iter().enumerate() {
             q = step(&q, c, self.ts);
-            j += crate::model::state_error(&self.reference.at(k + 1), &q).norm_squared()
+            j += crate::model::state_error(&self.reference.at(self.k0 + k + 1), &q).norm_squared()
                 + self.rho * c.norm_squared();
         }
         j
@@ -160,7 +164,7 @@ impl Problem<'_> {
                 StepRecord {
                     k,
                     q: q.into(),
-                    p: self.reference.at(k + 1).into(),
+                    p: self.reference.at(self.k0 + k + 1).into(),
                     u: (*c).into(),
                     slack: [0.0; 4],
                     compute_ns: 0,
@@ -168,7 +172,7 @@ impl Problem<'_> {
                 }
             })
             .collect();
-        let m = metrics::compute(&log, &self.limits, self.ts, Control::zeros());
+        let m = metrics::compute(&log, &self.limits, self.ts, self.u0);
         (log, m)
     }
 }
@@ -183,11 +187,39 @@ pub fn solve(
     warm: &[Control],
     params: &BoundParams,
 ) -> Result<Bound, BoundError> {
+    let start = MidRun { step: 0, q: q0, u_prev: Control::zeros() };
+    solve_from(reference, &start, limits, ts, warm, params)
+}
+
+/// Where a bound starts inside a run: the optimum of the rest of the run from a state a
+/// controller reached (the distilled law's trainer labels the states its student visits). The
+/// applied command is state because the rate box is relative to it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MidRun {
+    /// The step `k` the robot is at: the first command is `u_k`, measured against `P_{k+1}`.
+    pub step: usize,
+    /// The pose `q_k`.
+    pub q: State,
+    /// The command applied at step `k - 1` (zeros at the start of a run).
+    pub u_prev: Control,
+}
+
+/// [`solve`] from a state inside the run: `warm.len()` steps from `start.step`, the first
+/// command within the rate box around `start.u_prev`. The metrics count those steps only.
+pub fn solve_from(
+    reference: &Reference,
+    start: &MidRun,
+    limits: Limits,
+    ts: f64,
+    warm: &[Control],
+    params: &BoundParams,
+) -> Result<Bound, BoundError> {
     let k = warm.len();
     if k == 0 {
-        return Err(BoundError::Shape { want: reference.last_index, got: 0 });
+        return Err(BoundError::Shape { want: reference.last_index.saturating_sub(start.step), got: 0 });
     }
-    let pb = Problem { reference, q0, limits, ts, k, rho: params.rho };
+    let (q0, k0, u0) = (start.q, start.step, start.u_prev);
+    let pb = Problem { reference, k0, q0, u0, limits, ts, k, rho: params.rho };
     let shape = QpShape { horizon: k, q: [1.0; 4], qf: [1.0; 4], r: [params.rho; 4], qi: None };
     let mut qp = HorizonQp::new(shape, params.qp_max_iterations, params.qp_time_limit_s)
         .map_err(|e| BoundError::Setup(e.to_string()))?;
@@ -209,7 +241,7 @@ pub fn solve(
         for (i, (th_bar, r_out)) in theta_bar.iter_mut().zip(refs.iter_mut()).enumerate() {
             *th_bar = poses[i][THETA];
             // The reference heading nearest the iterate's, so the QP's error is the wrapped one.
-            let mut r = reference.at(i + 1) - shift;
+            let mut r = reference.at(k0 + i + 1) - shift;
             let th = poses[i + 1][THETA];
             r[THETA] = th + wrap_angle(r[THETA] - th);
             *r_out = r;
@@ -224,7 +256,7 @@ pub fn solve(
             theta_bar: &theta_bar,
             u_bar: &plan,
             refs: &refs,
-            first: limits.admissible(&Control::zeros(), ts),
+            first: limits.admissible(&u0, ts),
             vmax,
             du_max,
             ts,

@@ -23,6 +23,7 @@ pub const SECTIONS: &[&str] = &[
     "inmpc",
     "lqr",
     "rl",
+    "distilled",
     "sim",
     "gps",
     "imu",

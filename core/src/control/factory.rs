@@ -3,6 +3,8 @@
 
 use crate::config::{ConfigError, ConfigFile};
 
+use super::distilled::policy::DistilledPolicyError;
+use super::distilled::{Distilled, DistilledConfig, DistilledPolicy};
 use super::lqr::{Lqr, LqrConfig};
 use super::mpc::{InmpcConfig, Mpc, MpcParams, NmpcConfig};
 use super::rl::policy::PolicyError;
@@ -23,6 +25,8 @@ pub enum ControllerSpec {
     Lqr(LqrConfig),
     /// The RL agent with its loaded policy.
     Rl(RlPolicy),
+    /// The distilled law with its loaded policy.
+    Distilled(DistilledPolicy),
 }
 
 /// A controller could not be built.
@@ -37,6 +41,9 @@ pub enum BuildError {
     /// The RL policy file cannot be used.
     #[error(transparent)]
     Policy(#[from] PolicyError),
+    /// The distilled policy file cannot be used.
+    #[error(transparent)]
+    DistilledPolicy(#[from] DistilledPolicyError),
     /// The kind is not available.
     #[error("controller kind `{0}` is not implemented yet")]
     NotImplemented(&'static str),
@@ -71,6 +78,9 @@ impl ControllerSpec {
                 Ok(Self::Lqr(c))
             }
             ControllerKind::Rl => Ok(Self::Rl(file.section::<RlConfig>("rl")?.load()?)),
+            ControllerKind::Distilled => {
+                Ok(Self::Distilled(file.section::<DistilledConfig>("distilled")?.load()?))
+            }
         }
     }
 
@@ -84,10 +94,12 @@ impl ControllerSpec {
             }
             Self::Lqr(c) => Ok(Box::new(Lqr::new(c.clone(), limits, ts)?)),
             Self::Rl(p) => Ok(Box::new(Rl::new(p, limits, ts))),
+            Self::Distilled(p) => Ok(Box::new(Distilled::new(p, limits, ts))),
         }
     }
 
-    /// Name used in reports (`obqac`, `obqac-braking`, `nmpc-20`, `inmpc-20`, `lqr`, `lqr-sat`, `rl`).
+    /// Name used in reports (`obqac`, `obqac-braking`, `nmpc-20`, `inmpc-20`, `lqr`, `lqr-sat`, `rl`,
+    /// `distilled`).
     pub fn label(&self) -> String {
         match self {
             Self::Obqac(g) if g.law == super::ObqacLaw::Braking => "obqac-braking".into(),
@@ -97,6 +109,7 @@ impl ControllerSpec {
             Self::Lqr(c) if c.saturate => "lqr-sat".into(),
             Self::Lqr(_) => "lqr".into(),
             Self::Rl(_) => "rl".into(),
+            Self::Distilled(_) => "distilled".into(),
         }
     }
 }

@@ -3,6 +3,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod distilled;
 pub mod factory;
 pub mod limits;
 pub mod lqr;
