@@ -1,5 +1,6 @@
 //! Cost of one OBQAC step (closed form, Clarabel, and the braking-aware law with and without the
-//! intercept scan) and of one RL-agent step (the shipped policy's actor, both axes) on realistic
+//! intercept scan), of one RL-agent step (the shipped policy's actor, both axes) and of one
+//! distilled-law step (the shipped policy's network) on realistic
 //! inputs (the paper's simulated
 //! experiment with 100 Monte Carlo trials is `cargo bench -p obqac --bench trials`).
 //!
@@ -104,6 +105,25 @@ fn bench_step(c: &mut Criterion) {
             let input = StepInput {
                 q,
                 reference: exp.reference.window(k, 1),
+                u_prev,
+                clock: &FrozenClock,
+                deadline: None,
+            };
+            black_box(ctrl.step(black_box(&input)))
+        })
+    });
+    // The distilled law (target: median <= 2 us): features over its preview and one network pass.
+    let spec = exp.spec(Some(ControllerKind::Distilled), None).expect("the shipped policy loads");
+    let mut ctrl = spec.build(setup.limits, setup.ts).expect("the distilled law builds");
+    let preview = ctrl.preview();
+    let mut i = 0;
+    c.bench_function("distilled_step", |b| {
+        b.iter(|| {
+            let (k, q, u_prev) = inputs[i];
+            i = (i + 1) % inputs.len();
+            let input = StepInput {
+                q,
+                reference: exp.reference.window(k, preview),
                 u_prev,
                 clock: &FrozenClock,
                 deadline: None,

@@ -6,6 +6,7 @@ mod bound;
 mod braking_every_start;
 mod braking_property;
 mod closed_loop;
+mod distilled_property;
 mod geo_routes;
 mod no_alloc;
 mod qp_property;

@@ -158,6 +158,12 @@ fn the_rl_step_allocates_nothing() {
 }
 
 #[test]
+fn the_distilled_step_allocates_nothing() {
+    // The network's buffers are allocated when the controller is built, never in a step.
+    assert_eq!(allocations_of_kind(ControllerKind::Distilled, 600), 0);
+}
+
+#[test]
 fn the_nmpc_and_inmpc_steps_allocate_as_documented() {
     // Not claimed allocation-free: the README says they allocate in their solver. This pins that
     // (a solver that stops allocating fails here, and the README and the loop test should then

@@ -3,6 +3,7 @@
 
 mod common;
 mod demo_signals;
+mod distilled;
 mod doctor;
 mod faults;
 mod field_routes;
