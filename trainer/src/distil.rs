@@ -44,6 +44,9 @@ pub const PREVIEW: [usize; 8] = [0, 1, 2, 4, 8, 16, 32, 64];
 const TAIL: usize = 80;
 /// States of a student run the teacher re-solves from (steps after the start).
 const VISITS: [usize; 8] = [4, 12, 24, 40, 60, 85, 115, 150];
+/// First state re-solved from on an `--also` scenario, and the steps between the next ones.
+const ALSO_FIRST: usize = 5;
+const ALSO_STRIDE: usize = 90;
 /// Minibatch size of the fit.
 const BATCH: usize = 512;
 /// Version of the cached data's layout (bump when the features or labels change).
@@ -143,12 +146,22 @@ fn train(a: &TrainDistilArgs, arenas: &[Arena]) -> Result<()> {
     for round in 0..=a.rounds {
         if round > 0 {
             let student = policy.as_ref().context("a fitted student")?;
-            let key =
-                format!("v{CACHE_VERSION} round {round} seed {} {} data {}", a.seed, knobs(a), data.len());
-            let file = cache.join(format!("round-{round}.bin"));
-            let got = cached(&file, &key, || dagger_round(a, &arenas[0], student, round))?;
-            eprintln!("round {round}: {} states re-solved from the student's runs", got.len());
-            data.extend(got);
+            let key = format!(
+                "v{CACHE_VERSION} round {round} seed {} {} data {}",
+                a.seed,
+                round_knobs(a),
+                data.len()
+            );
+            for (n, arena) in arenas.iter().enumerate() {
+                let file = cache.join(format!("round-{round}-{}.bin", arena.name));
+                let got = cached(&file, &key, || dagger_round(a, arena, n == 0, student, round))?;
+                eprintln!(
+                    "round {round}: {} states re-solved from the student's runs on {}",
+                    got.len(),
+                    arena.name
+                );
+                data.extend(got);
+            }
         }
         let losses = net.fit(&data, &norm, a.epochs, &mut rng)?;
         let file = net.policy_file(a, &norm, &data, &curve, t0, arenas)?;
@@ -174,9 +187,10 @@ fn train(a: &TrainDistilArgs, arenas: &[Arena]) -> Result<()> {
             });
         }
         policy = Some(p);
+        // A checkpoint after every round: a long run that is stopped keeps its last fit.
+        let file = net.policy_file(a, &norm, &data, &curve, t0, arenas)?;
+        write_outputs(a, &file, &curve)?;
     }
-    let file = net.policy_file(a, &norm, &data, &curve, t0, arenas)?;
-    write_outputs(a, &file, &curve)?;
     eprintln!(
         "trained in {:.0} s on {} states; wrote {} and {}",
         t0.elapsed().as_secs_f64(),
@@ -187,11 +201,22 @@ fn train(a: &TrainDistilArgs, arenas: &[Arena]) -> Result<()> {
     Ok(())
 }
 
-/// The settings the teacher data depends on (the cache key).
+/// The settings the teacher's labels depend on (the cache key).
 fn knobs(a: &TrainDistilArgs) -> String {
     format!(
-        "window {} iterations {} preview {PREVIEW:?} visits {VISITS:?} tail {TAIL} config {:?} round_starts {} hidden {:?} epochs {}",
-        a.window, a.iterations, a.config, a.round_starts, a.hidden, a.epochs
+        "window {} iterations {} preview {PREVIEW:?} tail {TAIL} config {:?}",
+        a.window, a.iterations, a.config
+    )
+}
+
+/// The settings a round's data depends on besides the teacher's: the student, hence the fit.
+fn round_knobs(a: &TrainDistilArgs) -> String {
+    format!(
+        "{} visits {VISITS:?} also {ALSO_FIRST}+{ALSO_STRIDE} round_starts {} hidden {:?} epochs {}",
+        knobs(a),
+        a.round_starts,
+        a.hidden,
+        a.epochs
     )
 }
 
@@ -260,22 +285,34 @@ fn target(u: &Control, u_prev: &Control, setup: &RunSetup<'_>) -> [f32; OUTPUTS]
 
 /// One DAgger round: the student runs from new starts of the training seed; the teacher
 /// re-solves from the states it visits.
+///
+/// On the main scenario the student starts far from the path, and the states re-solved from are
+/// those of its approach ([`VISITS`]); on the `--also` scenarios (starts near the path) they are
+/// spread over the whole lap, every [`ALSO_STRIDE`] steps, a third as many starts.
 fn dagger_round(
     a: &TrainDistilArgs,
     arena: &Arena,
+    main: bool,
     student: &DistilledPolicy,
     round: u64,
 ) -> Result<Vec<Sample>> {
     let exp = &arena.exp;
-    let first = a.starts + (round - 1) * a.round_starts;
-    let bar = progress(a.round_starts, &format!("round {round}"));
-    let out: Vec<Vec<Sample>> = (first..first + a.round_starts)
+    let (base, n) =
+        if main { (a.starts, a.round_starts) } else { (a.starts_also, a.round_starts.div_ceil(3)) };
+    let first = base + (round - 1) * n;
+    let visits: Vec<usize> = if main {
+        VISITS.to_vec()
+    } else {
+        (ALSO_FIRST..exp.reference.last_index).step_by(ALSO_STRIDE).collect()
+    };
+    let bar = progress(n, &format!("round {round} {}", arena.name));
+    let out: Vec<Vec<Sample>> = (first..first + n)
         .into_par_iter()
         .map(|i| {
             let run = student_run(exp, student, a.seed, i);
             let commands: Vec<Control> = run.log.iter().map(|r| Control::from(r.u)).collect();
             let mut got = Vec::new();
-            for &k in &VISITS {
+            for &k in &visits {
                 if k >= run.log.len() {
                     break;
                 }

@@ -47,7 +47,7 @@ pub struct CompareArgs {
     /// Seed of the random starts.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Comma-separated controllers: obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N], rl
+    /// Comma-separated controllers: obqac, obqac-braking, nmpc[-N], inmpc[-N], lqr[-N], lqr-sat[-N], rl, distilled
     /// (N = horizon; without it the config's horizon).
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_CONTROLLERS)]
     pub controllers: Vec<ControllerToken>,

@@ -114,7 +114,7 @@ pub struct DistilTraining {
     pub dataset_states: u64,
     /// Fit epochs per round.
     pub epochs: u64,
-    /// Wall time of the whole training, s.
+    /// Wall time of the run that wrote the file, s (teacher solves read from its cache count 0).
     pub training_s: f64,
     /// Held-out seed of the learning curve's evaluation.
     pub eval_seed: u64,
