@@ -119,4 +119,32 @@ mod tests {
         assert!(e.contains("/nonexistent/p.toml: cannot be read"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    #[test]
+    fn a_bad_distilled_policy_is_rejected_naming_the_file_and_the_key() {
+        let dir = std::env::temp_dir().join(format!("obqac_reload_distilled_{}", std::process::id()));
+        let running = DaemonConfig::from_file(&ConfigFile::parse("", "t").unwrap()).unwrap();
+        // The shipped policy loads.
+        let p = write(&dir, "[controller]\nkind = \"distilled\"\n");
+        assert_eq!(prepare_reload(&p, &running, 2).unwrap().prepared.controller.name(), "distilled");
+        let shipped = obqac_core::control::distilled::policy::SHIPPED_TEXT;
+        let truncated = &shipped[..shipped.len() / 2];
+        let wrong_version = shipped.replacen("version = 1", "version = 7", 1);
+        let short = shipped.replacen("b = [", "b = [0.5, ", 1);
+        for (name, text, what) in [
+            ("truncated.toml", truncated, "truncated.toml: "),
+            ("version.toml", wrong_version.as_str(), "this build reads version 1"),
+            ("short.toml", short.as_str(), "layer[0].b has"),
+        ] {
+            let policy = dir.join(name);
+            std::fs::write(&policy, text).unwrap();
+            let p = write(
+                &dir,
+                &format!("[controller]\nkind = \"distilled\"\n[distilled]\npolicy = {:?}\n", policy),
+            );
+            let e = prepare_reload(&p, &running, 2).err().expect(name).to_string();
+            assert!(e.contains(&policy.display().to_string()) && e.contains(what), "{name}: {e}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
