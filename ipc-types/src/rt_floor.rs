@@ -212,7 +212,12 @@ fn keep_company(core: Option<usize>, stop: &std::sync::atomic::AtomicBool) {
 }
 
 /// The measuring thread of [`measure`].
-fn measure_alone(request: RtRequest, period_ns: u64, duration_ns: u64, n: usize) -> Result<Floor, FloorError> {
+fn measure_alone(
+    request: RtRequest,
+    period_ns: u64,
+    duration_ns: u64,
+    n: usize,
+) -> Result<Floor, FloorError> {
     let handle = std::thread::Builder::new()
         .name("obqac-floor".into())
         .spawn(move || {
