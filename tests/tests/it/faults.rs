@@ -97,7 +97,7 @@ fn gps_kill9_holds_within_the_freshness_limit_and_tracking_resumes_after_restart
 
 #[test]
 fn a_degrading_fix_holds_and_tracking_resumes_after_recovery_and_an_operator_resume() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     // RTK fixed, then float at 6 s, none at 8 s, fixed again at 14 s (times from the fake's start)
     let mut h = launch(
         "fix_quality",
@@ -120,8 +120,8 @@ fn a_degrading_fix_holds_and_tracking_resumes_after_recovery_and_an_operator_res
 }
 
 #[test]
-fn imu_garbage_and_a_vanished_port_hold_while_stale_and_recover() {
-    let _x = common::exclusive();
+fn a_garbled_imu_and_a_vanished_port_hold_while_stale_and_recover() {
+    let _x = common::shared();
     let mut h = launch(
         "imu_faults",
         "[controller]\nimu_max_age_s = 0.1\n[fake_sensors]\nimu_garbage_script = [[5.0, 5.5]]\nimu_vanish = [[7.0, 8.5]]\n",
@@ -287,4 +287,19 @@ fn sigterm_stops_every_process_cleanly_and_the_robot_stands() {
         let st = h.stack.terminate(p, Duration::from_secs(3));
         assert!(st.is_some_and(|s| s.success()), "{p} exit {st:?}");
     }
+}
+
+/// The Go2's bridge zeroes the robot as the Go1's does (here with the fault tests: it needs the
+/// machine to itself).
+#[test]
+fn go2_controller_kill9_zeroes_the_robot_within_200_ms() {
+    let _x = common::exclusive();
+    let mut h = crate::go2::launch("go2_kill_ctrl", "");
+    let t_kill = mono_ns();
+    assert!(h.stack.kill("obqac-controller"));
+    let dt = time_to_standstill(&mut h, t_kill, Duration::from_secs(2));
+    // command timeout 0.1 s, then StopMove and zero Move at once (the schedule wakes when the
+    // command goes stale), plus DDS delivery and the fake's 2 ms physics step
+    assert!(dt <= Duration::from_millis(200), "robot still moving {dt:?} after kill -9 of the controller");
+    finish(h);
 }

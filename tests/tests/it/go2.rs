@@ -7,15 +7,15 @@ use crate::common;
 use std::time::Duration;
 
 use crate::common::Hil;
-use crate::faults::{finish, time_to_standstill, wait_state, walking};
+use crate::faults::{finish, wait_state, walking};
 use crate::remote::{PAUSE, Remote, standing, state, wait_buttons_seen, wait_status};
 use obqac_core::sim::Scenario;
-use obqac_ipc::{ControllerState, ControllerStatus, mono_ns};
+use obqac_ipc::{ControllerState, ControllerStatus};
 
 /// The Go2 stack with no actuator lag (the true velocity is the commanded one).
 const GO2: &str = "[robot]\nkind = \"go2\"\n[fake_go2]\nvelocity_tau_s = 0.0\n";
 
-fn launch(name: &str, extra: &str) -> Hil {
+pub(crate) fn launch(name: &str, extra: &str) -> Hil {
     let mut h = common::launch(name, Scenario::FieldCircle, &[GO2, extra], 5);
     assert_eq!(h.stack.spec.processes()[4], "obqac-go2-bridge");
     h.start_tracking();
@@ -30,21 +30,8 @@ fn go2_tracks_the_circle_like_the_simulator() {
 }
 
 #[test]
-fn go2_controller_kill9_zeroes_the_robot_within_200_ms() {
-    let _x = common::exclusive();
-    let mut h = launch("go2_kill_ctrl", "");
-    let t_kill = mono_ns();
-    assert!(h.stack.kill("obqac-controller"));
-    let dt = time_to_standstill(&mut h, t_kill, Duration::from_secs(2));
-    // command timeout 0.1 s, then StopMove and zero Move at once (the schedule wakes when the
-    // command goes stale), plus DDS delivery and the fake's 2 ms physics step
-    assert!(dt <= Duration::from_millis(200), "robot still moving {dt:?} after kill -9 of the controller");
-    finish(h);
-}
-
-#[test]
 fn go2_link_loss_holds() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch("go2_link", "[go2]\nlink_loss_timeout_s = 0.3\n");
     assert!(h.stack.kill("obqac-fake-go2"));
     let s = wait_state(&mut h, ControllerState::Hold, Duration::from_secs(3));
@@ -58,7 +45,7 @@ fn go2_link_loss_holds() {
 
 #[test]
 fn go2_remote_pause_holds_and_the_robot_stands() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let mut h = launch("go2_remote_pause", "");
     let mut remote = Remote::new(&h);
     remote.release();
@@ -77,7 +64,7 @@ fn go2_remote_pause_holds_and_the_robot_stands() {
 
 #[test]
 fn go2_doctor_hears_the_fake_go2_over_dds_and_reads_its_mode_and_battery() {
-    let _x = common::exclusive();
+    let _x = common::shared();
     let h = common::launch(
         "go2_doctor",
         Scenario::FieldCircle,

@@ -13,15 +13,12 @@ use obqac_core::sim::Scenario;
 use obqac_core::sim::run::{run_once, trial_rng};
 use obqac_ipc::ControllerState;
 
-/// The steps of a lap the comparison covers: half a circle already turns the robot through every
-/// heading (each frame or sign mistake shows), so its second half would only double the time; the
-/// lemniscate turns both ways only over its whole lap.
-fn steps_compared(h: &common::Hil, scenario: Scenario) -> usize {
-    let k = h.exp.reference.last_index;
-    match scenario {
-        Scenario::FieldCircle => k / 2,
-        _ => k,
-    }
+/// The steps of a lap the comparison covers: half of it. Half a circle already turns the robot
+/// through every heading (each frame or sign mistake shows); half the lemniscate (from its east
+/// end through the crossing to its west end) turns left and then right. The second half would
+/// only double the time.
+fn steps_compared(h: &common::Hil) -> usize {
+    h.exp.reference.last_index / 2
 }
 
 /// The pure simulation of the same run over its first `k` steps, and its smallest margin to the
@@ -55,7 +52,7 @@ pub(crate) fn track_and_compare(name: &str, scenario: Scenario, extra: &str) -> 
     let relaxed = "[controller]\nmax_lateness_s = 0.05\nbudget_s = 0.05\nimu_max_age_s = 0.6\ngnss_max_age_s = 1.0\nrobot_max_age_s = 1.0\n[bridge]\nlink_loss_timeout_s = 1.0\n";
     let mut h = common::launch(name, scenario, &[relaxed, extra], 3);
     h.start_tracking();
-    let k = steps_compared(&h, scenario);
+    let k = steps_compared(&h);
     let secs = k as f64 * h.exp.ts() + 30.0;
     h.wait_for(Duration::from_secs_f64(secs), "the steps compared", |o| {
         o.records.len() >= k

@@ -24,11 +24,15 @@ pub const HIL_BASE: &str = "\
 [controller]\npriority = 0\nimu_max_age_s = 0.25\ngnss_max_age_s = 0.5\nrobot_max_age_s = 0.3\n";
 
 /// The stacks of this test binary: one exclusive or up to `SHARED_STACKS` shared at a time.
-static STACKS: Stacks =
-    Stacks { held: Mutex::new(Held { shared: 0, exclusive: false }), changed: Condvar::new() };
+static STACKS: Stacks = Stacks {
+    held: Mutex::new(Held { shared: 0, exclusive: false, exclusive_waiting: 0 }),
+    changed: Condvar::new(),
+};
 
-/// Shared stacks that may run at once (two cores: each stack is seven processes at 20-500 Hz).
-const SHARED_STACKS: u32 = 2;
+/// Shared stacks that may run at once. Each is seven processes at 20-500 Hz but uses only a few per
+/// cent of a core (the HIL tests leave a 2-core machine 85-95 % idle with two stacks), so four fit
+/// the workspace's four test threads (.cargo/config.toml).
+const SHARED_STACKS: u32 = 4;
 
 struct Stacks {
     held: Mutex<Held>,
@@ -38,6 +42,9 @@ struct Stacks {
 struct Held {
     shared: u32,
     exclusive: bool,
+    /// Exclusive tests waiting for the shared ones to end: no new shared stack starts meanwhile,
+    /// or with four test threads the shared tests would keep the machine and starve them.
+    exclusive_waiting: u32,
 }
 
 /// A slot of [`STACKS`], given back on drop (also when the test panics).
@@ -47,13 +54,18 @@ pub struct StackSlot {
 
 impl Stacks {
     fn take(&'static self, exclusive: bool) -> StackSlot {
-        let held = self.held.lock().unwrap_or_else(|e| e.into_inner());
-        let busy =
-            |h: &mut Held| h.exclusive || if exclusive { h.shared > 0 } else { h.shared >= SHARED_STACKS };
-        let mut held = self.changed.wait_while(held, busy).unwrap_or_else(|e| e.into_inner());
+        let mut held = self.held.lock().unwrap_or_else(|e| e.into_inner());
         if exclusive {
+            held.exclusive_waiting += 1;
+            held = self
+                .changed
+                .wait_while(held, |h| h.exclusive || h.shared > 0)
+                .unwrap_or_else(|e| e.into_inner());
+            held.exclusive_waiting -= 1;
             held.exclusive = true;
         } else {
+            let busy = |h: &mut Held| h.exclusive || h.exclusive_waiting > 0 || h.shared >= SHARED_STACKS;
+            held = self.changed.wait_while(held, busy).unwrap_or_else(|e| e.into_inner());
             held.shared += 1;
         }
         StackSlot { exclusive }
@@ -79,9 +91,10 @@ pub fn exclusive() -> StackSlot {
     STACKS.take(true)
 }
 
-/// A slot beside at most one other shared stack: for the tests whose timing margins hold with a
-/// second stack on the machine (the safety net's two-period bound was measured at 11-51 ms of
-/// 106 ms under a parallel build; the tracking comparisons run with limits that cause no hold).
+/// A slot beside other shared stacks (at most `SHARED_STACKS` in all): for the tests whose timing
+/// margins hold with other stacks on the machine (the safety net's two-period bound was measured at
+/// 11-51 ms of 106 ms under a parallel build; the tracking comparisons run with limits that cause
+/// no hold; the fault tests whose bounds are seconds).
 pub fn shared() -> StackSlot {
     STACKS.take(false)
 }
