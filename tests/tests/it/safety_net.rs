@@ -32,6 +32,10 @@ fn first_state(o: &Observer, faulty: impl Fn(&RobotState) -> bool) -> Option<u64
 }
 
 /// Receive time of the first GNSS fix kept that moved more than `m` from the fix before it.
+/// How long after its wake-up a cycle may still read an input: far less than a period, so a hold
+/// that came before the fault is still caught.
+const READ_WINDOW_NS: u64 = 5_000_000;
+
 fn first_jump(o: &Observer, m: f64) -> Option<u64> {
     let f = &o.fixes;
     let jumped =
@@ -57,7 +61,9 @@ fn hold_with(
     let s =
         *h.obs.statuses.iter().find(|s| s.hold_causes & cause != 0).unwrap_or(h.obs.last_status().unwrap());
     let t_fault = fault_at(&h.obs).expect("the input that brought the fault was seen");
-    assert!(t_fault <= s.t_ns, "the hold ({}) before the fault ({t_fault})", s.t_ns);
+    // A cycle drains its inputs just after taking its wake-up time (the status's `t_ns`), so the
+    // input that brought the fault can arrive a little after that time and still be this cycle's.
+    assert!(t_fault <= s.t_ns + READ_WINDOW_NS, "the hold ({}) before the fault ({t_fault})", s.t_ns);
     let still = |t: &obqac_ipc::GroundTruth| t.t_ns > t_fault && t.u_true.iter().all(|v| v.abs() < 1e-9);
     h.wait_for(Duration::from_secs(1), "the robot to stand still", |o| o.truths().any(still));
     let t = *h.obs.truths().find(|t| still(t)).unwrap();
