@@ -149,6 +149,9 @@ impl StackSpec {
         f.set("fake_sensors", "gps_link", gps_link.as_str());
         f.set("fake_sensors", "imu_link", imu_link.as_str());
         f.set("fake_sensors", "use_ground_truth", true);
+        // Until the fake robot's first ground truth arrives the fake sensors follow their script:
+        // standing at the robot's start, not at the origin (a jump the GNSS checks would see).
+        f.set("fake_sensors", "start_pose", toml_array(&<[f64; 4]>::from(start)));
         f.set("gps", "device", gps_link.as_str());
         f.set("imu", "device", imu_link.as_str());
         for (key, v) in ["datum_lat_deg", "datum_lon_deg", "datum_height_m"].iter().zip(DEMO_DATUM) {
@@ -182,4 +185,22 @@ impl StackSpec {
 /// A TOML array of floats.
 pub fn toml_array(v: &[f64]) -> toml::Value {
     toml::Value::Array(v.iter().map(|x| toml::Value::Float(*x)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Before the fake robot's first ground truth the fake sensors follow their script; the stack
+    /// puts its start at the robot's, so the first fixes and the first truth agree (no jump).
+    #[test]
+    fn the_fake_sensors_script_starts_where_the_robot_does() {
+        let start = State::new(0.3, 7.5, 4.25, 0.29);
+        let dir = std::env::temp_dir().join(format!("obqac-spec-start-{}", std::process::id()));
+        let spec = StackSpec::new(dir, "t_spec_start", &ConfigFile::default(), start).unwrap();
+        let sensors: obqac_sensors::config::FakeSensorsConfig = spec.file.section("fake_sensors").unwrap();
+        assert_eq!(sensors.trajectory, obqac_sensors::config::Trajectory::Static);
+        assert_eq!(sensors.start_pose, <[f64; 4]>::from(start));
+        assert_eq!(spec.file.get("fake_go1", "initial_pose"), spec.file.get("fake_sensors", "start_pose"));
+    }
 }
