@@ -30,8 +30,8 @@ static STACKS: Stacks = Stacks {
 };
 
 /// Shared stacks that may run at once. Each is seven processes at 20-500 Hz but uses only a few per
-/// cent of a core (the HIL tests leave a 2-core machine 85-95 % idle with two stacks), so four fit
-/// the workspace's four test threads (.cargo/config.toml).
+/// cent of a core (a 2-core machine stays 80-95 % idle through the HIL tests with four at once);
+/// four match the workspace's four test threads (.cargo/config.toml).
 const SHARED_STACKS: u32 = 4;
 
 struct Stacks {
