@@ -9,7 +9,7 @@
 
 use std::hint::black_box;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Bencher, Criterion, criterion_group, criterion_main};
 use obqac_core::config::ConfigFile;
 use obqac_core::control::obqac::SolverChoice;
 use obqac_core::control::obqac_braking::BrakingParams;
@@ -64,6 +64,30 @@ fn recorded_inputs(exp: &Experiment) -> Vec<(usize, State, Control)> {
     out
 }
 
+/// Steps `ctrl` on the recorded inputs, the next one each iteration (`i` carries on across
+/// criterion's samples, so every input is used alike).
+fn step_through(
+    b: &mut Bencher,
+    ctrl: &mut dyn Controller,
+    exp: &Experiment,
+    inputs: &[(usize, State, Control)],
+    i: &mut usize,
+) {
+    let preview = ctrl.preview();
+    b.iter(|| {
+        let (k, q, u_prev) = inputs[*i];
+        *i = (*i + 1) % inputs.len();
+        let input = StepInput {
+            q,
+            reference: exp.reference.window(k, preview),
+            u_prev,
+            clock: &FrozenClock,
+            deadline: None,
+        };
+        black_box(ctrl.step(black_box(&input)))
+    })
+}
+
 fn bench_step(c: &mut Criterion) {
     let exp = paper_sim();
     let inputs = recorded_inputs(&exp);
@@ -75,22 +99,8 @@ fn bench_step(c: &mut Criterion) {
         ("braking_intercept_60", braking(&exp, 60)),
     ];
     for (name, mut ctrl) in controllers {
-        let preview = ctrl.preview();
         let mut i = 0;
-        group.bench_function(name, |b| {
-            b.iter(|| {
-                let (k, q, u_prev) = inputs[i];
-                i = (i + 1) % inputs.len();
-                let input = StepInput {
-                    q,
-                    reference: exp.reference.window(k, preview),
-                    u_prev,
-                    clock: &FrozenClock,
-                    deadline: None,
-                };
-                black_box(ctrl.step(black_box(&input)))
-            })
-        });
+        group.bench_function(name, |b| step_through(b, &mut ctrl, &exp, &inputs, &mut i));
     }
     group.finish();
     // The RL agent (target: median <= 2 us) on the same inputs.
@@ -98,39 +108,12 @@ fn bench_step(c: &mut Criterion) {
     let setup = exp.run_setup();
     let mut ctrl = spec.build(setup.limits, setup.ts).expect("the RL agent builds");
     let mut i = 0;
-    c.bench_function("rl_step", |b| {
-        b.iter(|| {
-            let (k, q, u_prev) = inputs[i];
-            i = (i + 1) % inputs.len();
-            let input = StepInput {
-                q,
-                reference: exp.reference.window(k, 1),
-                u_prev,
-                clock: &FrozenClock,
-                deadline: None,
-            };
-            black_box(ctrl.step(black_box(&input)))
-        })
-    });
+    c.bench_function("rl_step", |b| step_through(b, ctrl.as_mut(), &exp, &inputs, &mut i));
     // The distilled law (target: median <= 2 us): features over its preview and one network pass.
     let spec = exp.spec(Some(ControllerKind::Distilled), None).expect("the shipped policy loads");
     let mut ctrl = spec.build(setup.limits, setup.ts).expect("the distilled law builds");
-    let preview = ctrl.preview();
     let mut i = 0;
-    c.bench_function("distilled_step", |b| {
-        b.iter(|| {
-            let (k, q, u_prev) = inputs[i];
-            i = (i + 1) % inputs.len();
-            let input = StepInput {
-                q,
-                reference: exp.reference.window(k, preview),
-                u_prev,
-                clock: &FrozenClock,
-                deadline: None,
-            };
-            black_box(ctrl.step(black_box(&input)))
-        })
-    });
+    c.bench_function("distilled_step", |b| step_through(b, ctrl.as_mut(), &exp, &inputs, &mut i));
 }
 
 criterion_group!(benches, bench_step);

@@ -92,28 +92,49 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
-    #[test]
-    fn a_bad_rl_policy_is_rejected_naming_the_file_and_the_problem() {
-        let dir = std::env::temp_dir().join(format!("obqac_reload_rl_{}", std::process::id()));
+    /// The shipped policy of `kind` loads on reload; a truncated one, one of another version and
+    /// one whose numbers are `short` (a replacement in the shipped text) are each refused naming
+    /// the file and the problem. Leaves `dir` in place for the caller's further checks.
+    fn bad_policies_are_rejected(
+        dir: &Path,
+        kind: &str,
+        shipped: &str,
+        short: (&str, &str),
+        short_msg: &str,
+    ) {
         let running = DaemonConfig::from_file(&ConfigFile::parse("", "t").unwrap()).unwrap();
         // The shipped policy loads.
-        let p = write(&dir, "[controller]\nkind = \"rl\"\n");
-        assert_eq!(prepare_reload(&p, &running, 2).unwrap().prepared.controller.name(), "rl");
-        let shipped = obqac_core::control::rl::policy::SHIPPED_TEXT;
+        let p = write(dir, &format!("[controller]\nkind = \"{kind}\"\n"));
+        assert_eq!(prepare_reload(&p, &running, 2).unwrap().prepared.controller.name(), kind);
         let truncated = &shipped[..shipped.len() / 2];
         let wrong_version = shipped.replacen("version = 1", "version = 7", 1);
-        let short = shipped.replacen("b4 = [", "b4 = [0.5, ", 1);
+        let short_text = shipped.replacen(short.0, short.1, 1);
         for (name, text, what) in [
             ("truncated.toml", truncated, "truncated.toml: "),
             ("version.toml", wrong_version.as_str(), "this build reads version 1"),
-            ("short.toml", short.as_str(), "actor.b4 has 2 numbers, expected 1"),
+            ("short.toml", short_text.as_str(), short_msg),
         ] {
             let policy = dir.join(name);
             std::fs::write(&policy, text).unwrap();
-            let p = write(&dir, &format!("[controller]\nkind = \"rl\"\n[rl]\npolicy = {:?}\n", policy));
+            let p =
+                write(dir, &format!("[controller]\nkind = \"{kind}\"\n[{kind}]\npolicy = {:?}\n", policy));
             let e = prepare_reload(&p, &running, 2).err().expect(name).to_string();
             assert!(e.contains(&policy.display().to_string()) && e.contains(what), "{name}: {e}");
         }
+    }
+
+    #[test]
+    fn a_bad_rl_policy_is_rejected_naming_the_file_and_the_problem() {
+        let dir = std::env::temp_dir().join(format!("obqac_reload_rl_{}", std::process::id()));
+        let shipped = obqac_core::control::rl::policy::SHIPPED_TEXT;
+        bad_policies_are_rejected(
+            &dir,
+            "rl",
+            shipped,
+            ("b4 = [", "b4 = [0.5, "),
+            "actor.b4 has 2 numbers, expected 1",
+        );
+        let running = DaemonConfig::from_file(&ConfigFile::parse("", "t").unwrap()).unwrap();
         let p = write(&dir, "[controller]\nkind = \"rl\"\n[rl]\npolicy = \"/nonexistent/p.toml\"\n");
         let e = prepare_reload(&p, &running, 2).err().unwrap().to_string();
         assert!(e.contains("/nonexistent/p.toml: cannot be read"), "{e}");
@@ -123,28 +144,8 @@ mod tests {
     #[test]
     fn a_bad_distilled_policy_is_rejected_naming_the_file_and_the_key() {
         let dir = std::env::temp_dir().join(format!("obqac_reload_distilled_{}", std::process::id()));
-        let running = DaemonConfig::from_file(&ConfigFile::parse("", "t").unwrap()).unwrap();
-        // The shipped policy loads.
-        let p = write(&dir, "[controller]\nkind = \"distilled\"\n");
-        assert_eq!(prepare_reload(&p, &running, 2).unwrap().prepared.controller.name(), "distilled");
         let shipped = obqac_core::control::distilled::policy::SHIPPED_TEXT;
-        let truncated = &shipped[..shipped.len() / 2];
-        let wrong_version = shipped.replacen("version = 1", "version = 7", 1);
-        let short = shipped.replacen("b = [", "b = [0.5, ", 1);
-        for (name, text, what) in [
-            ("truncated.toml", truncated, "truncated.toml: "),
-            ("version.toml", wrong_version.as_str(), "this build reads version 1"),
-            ("short.toml", short.as_str(), "layer[0].b has"),
-        ] {
-            let policy = dir.join(name);
-            std::fs::write(&policy, text).unwrap();
-            let p = write(
-                &dir,
-                &format!("[controller]\nkind = \"distilled\"\n[distilled]\npolicy = {:?}\n", policy),
-            );
-            let e = prepare_reload(&p, &running, 2).err().expect(name).to_string();
-            assert!(e.contains(&policy.display().to_string()) && e.contains(what), "{name}: {e}");
-        }
+        bad_policies_are_rejected(&dir, "distilled", shipped, ("b = [", "b = [0.5, "), "layer[0].b has");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

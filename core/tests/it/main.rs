@@ -3,6 +3,7 @@
 
 mod baselines;
 mod bound;
+mod box_check;
 mod braking_every_start;
 mod braking_property;
 mod closed_loop;

@@ -4,24 +4,13 @@
 //! same network bit for bit; `obqac sim --controller distilled` runs the file.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+use crate::tool::{self, obqac};
 
 use obqac_core::control::distilled::policy::DistilledPolicyFile;
 
-fn obqac(args: &[&str]) -> Output {
-    Command::new(obqac::stack::test_binary("obqac"))
-        .args(args)
-        .env_remove("RAYON_NUM_THREADS")
-        .env_remove("CARGO")
-        .output()
-        .expect("obqac runs")
-}
-
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("obqac_distil_{name}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    tool::dir("distil", name)
 }
 
 /// The tiny run into `dir`; returns the policy path and the trainer's messages.

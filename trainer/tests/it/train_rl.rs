@@ -5,26 +5,13 @@
 //! policy file is refused with its name.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+use crate::tool::{self, obqac};
 
 use obqac_core::control::rl::policy::PolicyFile;
 
-fn obqac(args: &[&str]) -> Output {
-    Command::new(obqac::stack::test_binary("obqac"))
-        .args(args)
-        .env_remove("RAYON_NUM_THREADS")
-        // as a user runs the built tool: it finds `obqac-train` beside it (cargo built every binary
-        // of the workspace before the tests) instead of building it again under `cargo run` rules
-        .env_remove("CARGO")
-        .output()
-        .expect("obqac runs")
-}
-
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("obqac_train_{name}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    tool::dir("train", name)
 }
 
 /// Trains 6 episodes of 200 steps with an update every step into `dir` on `threads` threads;
